@@ -1,0 +1,158 @@
+"""``binpick``: one command, one subcommand per job.
+
+Conventions every subcommand keeps: ``--part NAME|FILE`` with ``--units mm|m`` for mesh
+files, ``--count N``, ``--seed S``, ``--out PATH``; exit status 0 on success, 1 when the
+job ran but failed its own checks, 2 on bad input with a one-line message (never a
+traceback for a user error).
+"""
+
+import argparse
+import logging
+import sys
+import time
+from pathlib import Path
+
+from scenes.errors import InputError, MissingDependencyError
+
+log = logging.getLogger("binpick")
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a bad argument in one line and exits with status 2."""
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+
+
+def _positive_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is not a positive integer")
+    return value
+
+
+def _seed(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value} is negative; expected a seed >= 0")
+    return value
+
+
+def _add_part_args(parser, *, default_part=True):
+    from scenes.library import DEFAULT_PART
+
+    parser.add_argument("--part", default=DEFAULT_PART if default_part else None, metavar="NAME|FILE",
+                        help=f"built-in part name or mesh file (default: {DEFAULT_PART})" if default_part
+                        else "also show this built-in part or mesh file")
+    parser.add_argument("--units", choices=("mm", "m"), default="mm", help="unit of a mesh file (default: mm)")
+
+
+def build_parser():
+    parser = _Parser(prog="binpick", description="Physics-simulated bin-picking test bench.")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress (INFO)")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    p = sub.add_parser("parts", help="table of the built-in parts",
+                       description="List the built-in parts: size, CAD faces, symmetry, volume, mass.")
+    _add_part_args(p, default_part=False)
+    p.set_defaults(func=cmd_parts)
+
+    p = sub.add_parser("drop", help="drop parts into a bin (physics only)",
+                       description="Drop parts into the bin until the pile settles; write the recipe, the "
+                                   "ground-truth poses and a preview picture into --out.")
+    _add_part_args(p)
+    p.add_argument("--count", type=_positive_int, default=20, help="number of parts (default: 20)")
+    p.add_argument("--seed", type=_seed, default=0, help="random seed (default: 0)")
+    p.add_argument("--recipe", metavar="FILE", help="scene recipe JSON (overrides --part/--count/--seed)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.set_defaults(func=cmd_drop)
+    return parser
+
+
+def main(argv=None):
+    return _run(argv)
+
+
+def _run(argv):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return args.func(args)
+    except InputError as exc:
+        print(f"binpick {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except MissingDependencyError as exc:
+        print(f"binpick {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        print(f"binpick {args.command}: interrupted; nothing half-written was left in place", file=sys.stderr)
+        return 130
+
+
+def cmd_parts(args):
+    from scenes.library import builtin_names, describe, load_part
+
+    rows = [(load_part(n), describe(n)) for n in builtin_names()]
+    if args.part:
+        part = load_part(args.part, units=args.units)
+        rows.append((part, part.source))
+    header = ("name", "size mm (x y z)", "faces", "symmetry", "volume cm3", "mass g", "description")
+    table = [header]
+    for part, text in rows:
+        kinds = part.face_kind_counts()
+        faces = f"{len(part.faces)} (" + ", ".join(f"{v} {k}" for k, v in kinds.items()) + ")"
+        size = " x ".join(f"{v:.1f}" for v in part.extents_mm)
+        table.append((part.name, size, faces, part.symmetry.label, f"{part.volume * 1e6:.2f}",
+                      f"{part.mass * 1e3:.1f}", text))
+    widths = [max(len(r[i]) for r in table) for i in range(len(header))]
+    for k, row in enumerate(table):
+        print("  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip())
+        if k == 0:
+            print("  ".join("-" * w for w in widths))
+    return EXIT_OK
+
+
+def cmd_drop(args):
+    from scenes.files import atomic_write_json, atomic_write_text, check_output_dir, staged_output_dir
+    from scenes.library import is_mesh_path, load_part
+    from scenes.recipe import PartCount, SceneRecipe
+    from sim.drop import drop, rebuild
+    from sim.preview import render_preview, write_png
+
+    check_output_dir(args.out, marker="poses.json")
+    if args.recipe:
+        recipe = SceneRecipe.load(args.recipe)
+    else:
+        spec = str(Path(args.part).resolve()) if is_mesh_path(args.part) else args.part
+        recipe = SceneRecipe(parts=(PartCount(spec, args.count, args.units),), seed=args.seed)
+    parts = {pc.part: load_part(pc.part, units=pc.units) for pc in recipe.parts}
+    t0 = time.perf_counter()
+    result = drop(recipe, parts=parts)
+    with staged_output_dir(args.out, marker="poses.json") as stage:
+        atomic_write_text(stage / "recipe.json", recipe.to_json())
+        physics, _ = rebuild(result, parts)
+        with physics:
+            write_png(stage / "preview.png", render_preview(physics, recipe.bin))
+        atomic_write_json(stage / "poses.json", {"recipe": recipe.to_dict(), **result.ground_truth()})
+    checks = result.ground_truth()["checks"]
+    print(f"dropped {len(result.instances)} parts (seed {recipe.seed}, attempt {result.attempt}): "
+          f"settled={checks['settled']} inside={checks['all_inside']} "
+          f"max penetration {checks['max_penetration_m'] * 1e3:.2f} mm, "
+          f"{checks['sim_time_s']:.2f} s simulated in {time.perf_counter() - t0:.2f} s")
+    print(f"wrote {args.out}/recipe.json, poses.json, preview.png")
+    if not result.ok:
+        print("binpick drop: the pile failed its checks on every attempt: " + "; ".join(result.failures),
+              file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK

@@ -1,0 +1,112 @@
+"""Convex decomposition of parts for collision, with CoACD, cached on disk.
+
+A single convex hull fills a part's holes, so a pile of holed blocks would never
+interlock and a bolt could never pass through a bore. CoACD (approximate convex
+decomposition) keeps holes open. Results are cached by mesh hash and settings in
+``scenes.files.cache_dir() / "coacd"`` as Wavefront OBJ files with one object per hull,
+which pybullet loads directly as a compound of convex hulls. The cache is always read
+back, so a first run and a cached run see the same hulls bit for bit.
+"""
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from scenes.errors import InputError, MissingDependencyError
+from scenes.files import atomic_write_text, cache_dir
+from scenes.part import mesh_hash
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class DecompositionSettings:
+    """CoACD settings. ``threshold`` is CoACD's concavity threshold (0.01-1, smaller =
+    finer); ``max_hulls`` caps the number of hulls; ``seed`` makes CoACD repeatable."""
+
+    threshold: float = 0.05
+    max_hulls: int = 12
+    seed: int = 0
+
+    @property
+    def key(self):
+        return f"t{self.threshold:g}-h{self.max_hulls}-s{self.seed}"
+
+
+def hull_file(mesh, *, settings=DecompositionSettings(), folder=None):
+    """Path of the cached OBJ holding the convex decomposition of ``mesh``, made if missing.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+        Metres, the frame the hulls should be in (a part's object frame).
+    settings : DecompositionSettings
+    folder : path-like, optional
+        Cache folder; default ``cache_dir() / "coacd"``.
+
+    Returns
+    -------
+    Path
+    """
+    folder = Path(folder) if folder is not None else cache_dir() / "coacd"
+    path = folder / f"{mesh_hash(mesh)[:32]}-{settings.key}.obj"
+    if path.is_file():
+        return path
+    hulls = _run_coacd(mesh, settings)
+    atomic_write_text(path, _hulls_to_obj(hulls))
+    log.info("convex decomposition: %d hulls cached in %s", len(hulls), path)
+    return path
+
+
+def read_hulls(path):
+    """Hulls of a decomposition OBJ.
+
+    Returns
+    -------
+    list of (vertices (V, 3) float64 metres, triangles (F, 3) int64)
+    """
+    hulls, verts = [], []
+    current = None
+    for line in Path(path).read_text().splitlines():
+        if line.startswith("o "):
+            current = []
+            hulls.append(current)
+        elif line.startswith("v "):
+            verts.append([float(x) for x in line.split()[1:4]])
+        elif line.startswith("f ") and current is not None:
+            current.append([int(x) - 1 for x in line.split()[1:4]])
+    verts = np.asarray(verts, dtype=np.float64)
+    out = []
+    for tris in hulls:
+        tris = np.asarray(tris, dtype=np.int64)
+        used = np.unique(tris)
+        remap = np.full(len(verts), -1, dtype=np.int64)
+        remap[used] = np.arange(len(used))
+        out.append((verts[used], remap[tris]))
+    return out
+
+
+def _run_coacd(mesh, settings):
+    try:
+        import coacd
+    except ImportError as exc:
+        raise MissingDependencyError("coacd is missing: pip install coacd") from exc
+    coacd.set_log_level("error")
+    cmesh = coacd.Mesh(np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64))
+    hulls = coacd.run_coacd(cmesh, threshold=settings.threshold, max_convex_hull=settings.max_hulls,
+                            seed=settings.seed)
+    if not hulls:
+        raise InputError("convex decomposition: CoACD returned no hulls; expected a closed solid")
+    return [(np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64)) for v, f in hulls]
+
+
+def _hulls_to_obj(hulls):
+    lines, base = ["# binpick convex decomposition (CoACD), metres, object frame"], 1
+    for i, (v, f) in enumerate(hulls):
+        lines.append(f"o hull_{i}")
+        lines += [f"v {x!r} {y!r} {z!r}" for x, y, z in v.tolist()]
+        lines += [f"f {a + base} {b + base} {c + base}" for a, b, c in f.tolist()]
+        base += len(v)
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,142 @@
+"""A part: a validated solid re-centred on its centre of mass, with faces and symmetries."""
+
+import hashlib
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+
+from scenes.faces import segment_faces
+from scenes.symmetry import detect_symmetry
+from scenes.tolerances import DEFAULT_TOLERANCES
+from scenes.transforms import make_transform
+
+DEFAULT_DENSITY = 2700.0  # kg/m^3, aluminium
+
+
+@dataclass(frozen=True, eq=False)
+class Part:
+    """One part type of the bench.
+
+    The object frame has its origin at the centre of mass and the axes of the source
+    (design frame or mesh file); ``T_source_obj`` maps it back to the source's frame.
+
+    Attributes
+    ----------
+    name : str
+        Built-in name or the mesh file's stem.
+    source : str
+        ``builtin:<name>`` or the mesh file's path.
+    mesh : trimesh.Trimesh
+        Metres, object frame. Treat as read-only.
+    face_ids : (T,) int32
+        CAD face of every triangle of ``mesh``.
+    faces : tuple of scenes.faces.Face
+    symmetry : scenes.symmetry.Symmetry
+    density : float
+        kg/m^3.
+    T_source_obj : (4, 4) float64
+    """
+
+    name: str
+    source: str
+    mesh: trimesh.Trimesh
+    face_ids: np.ndarray
+    faces: tuple
+    symmetry: object
+    density: float
+    T_source_obj: np.ndarray
+
+    @property
+    def volume(self):
+        """Cubic metres."""
+        return float(self.mesh.volume)
+
+    @property
+    def mass(self):
+        """Kilograms."""
+        return self.volume * self.density
+
+    @property
+    def inertia(self):
+        """``(3, 3) float64`` inertia tensor about the centre of mass, kg m^2, object frame."""
+        return np.asarray(self.mesh.moment_inertia, dtype=np.float64) * self.density
+
+    @property
+    def principal(self):
+        """Principal moments and axes of inertia.
+
+        Returns
+        -------
+        moments : (3,) float64, ascending, kg m^2.
+        T_obj_principal : (4, 4) float64, principal axes as the columns of its rotation
+            (right-handed; each axis' largest component positive where that is free).
+        """
+        moments, axes = np.linalg.eigh(self.inertia)
+        for i in range(3):
+            if axes[np.argmax(np.abs(axes[:, i])), i] < 0:
+                axes[:, i] = -axes[:, i]
+        if np.linalg.det(axes) < 0:
+            axes[:, 2] = -axes[:, 2]
+        return moments, make_transform(axes, np.zeros(3))
+
+    @property
+    def extents_mm(self):
+        """Axis-aligned size of the object-frame bounding box, mm, ``(3,)``."""
+        return np.asarray(self.mesh.extents) * 1e3
+
+    @property
+    def radius(self):
+        """Radius of the smallest origin-centred sphere holding the part, metres."""
+        return float(np.max(np.linalg.norm(self.mesh.vertices, axis=1)))
+
+    @property
+    def mesh_hash(self):
+        """SHA-256 of the object-frame vertices and triangles: the key of derived caches."""
+        return mesh_hash(self.mesh)
+
+    def face_kind_counts(self):
+        """``{kind: count}`` of its CAD faces."""
+        counts = {}
+        for f in self.faces:
+            counts[f.kind] = counts.get(f.kind, 0) + 1
+        return counts
+
+
+def mesh_hash(mesh):
+    """SHA-256 hex digest of a mesh's float64 vertices and int64 triangles."""
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(mesh.vertices, dtype="<f8").tobytes())
+    h.update(np.ascontiguousarray(mesh.faces, dtype="<i8").tobytes())
+    return h.hexdigest()
+
+
+def make_part(mesh, *, name, source, density=DEFAULT_DENSITY, tolerances=DEFAULT_TOLERANCES):
+    """Turn a validated solid into a :class:`Part`.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+        Metres, any frame; not modified.
+    name, source : str
+    density : float
+        kg/m^3, positive.
+    tolerances : MeshTolerances
+
+    Returns
+    -------
+    Part
+    """
+    from scenes.errors import InputError
+
+    if not (np.isfinite(density) and density > 0):
+        raise InputError(f"density {density!r}: expected a positive number of kg/m^3")
+    com = np.asarray(mesh.center_mass, dtype=np.float64)
+    centred = trimesh.Trimesh(np.asarray(mesh.vertices, dtype=np.float64) - com, np.asarray(mesh.faces), process=False)
+    face_ids, faces = segment_faces(centred, tolerances=tolerances)
+    _, axes = np.linalg.eigh(np.asarray(centred.moment_inertia))
+    symmetry = detect_symmetry(centred, faces=faces, principal_axes=axes, tolerances=tolerances)
+    return Part(
+        name=name, source=source, mesh=centred, face_ids=face_ids, faces=faces, symmetry=symmetry,
+        density=float(density), T_source_obj=make_transform(np.eye(3), com),
+    )

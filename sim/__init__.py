@@ -1,0 +1,1 @@
+"""The simulator: physics (pybullet), and later rendering, the env and scoring."""

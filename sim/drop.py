@@ -1,0 +1,279 @@
+"""Dropping parts into a bin until the pile settles, with exact ground truth.
+
+Spawning. Parts arrive in waves: one part per cell of a grid one bounding-sphere
+diameter wide over the bin, just above the rim, each at a random orientation and
+jittered inside its cell, so no two start in contact. The next wave comes when the last
+has fallen clear of the spawn level (or after 0.6 s, above the pile if the bin is full).
+Dropping everything at once from a tall column made parts arrive fast enough to bounce
+out and left long settling tails. All random numbers come from
+``numpy.random.default_rng([recipe.seed, attempt])``.
+
+Settling. The pile is settled when every part moves slower than
+``settle_linear_speed`` and turns slower than ``settle_angular_speed`` for
+``settle_hold_time`` seconds. Bodies may fall asleep (Bullet deactivation), which stops
+micro-jitter from keeping a pile "unsettled" forever.
+
+Checks. After settling every part must lie inside the bin (its centre of mass within the
+inner box) and no contact may interpenetrate deeper than ``max_penetration``; a failed
+attempt is re-dropped with the next sub-seed and the user is told through logging.
+"""
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from scenes.library import load_part
+from scenes.transforms import make_transform, random_rotation
+from sim.physics import Physics
+
+log = logging.getLogger(__name__)
+
+PALETTE = (
+    (0.85, 0.55, 0.25), (0.35, 0.6, 0.85), (0.45, 0.75, 0.4), (0.85, 0.4, 0.45), (0.7, 0.55, 0.85),
+    (0.85, 0.8, 0.35),
+)
+
+
+@dataclass(frozen=True)
+class Instance:
+    """One dropped part: ``T_world_obj`` (4, 4) float64 maps its object frame to the world."""
+
+    id: int
+    part: str
+    T_world_obj: np.ndarray
+
+    def to_dict(self):
+        return {"id": self.id, "part": self.part, "T_world_obj": np.asarray(self.T_world_obj).tolist()}
+
+
+@dataclass(frozen=True)
+class DropResult:
+    """The settled pile and how it was reached.
+
+    Attributes
+    ----------
+    recipe : scenes.recipe.SceneRecipe
+    instances : tuple of Instance
+    T_world_bin : (4, 4) float64
+    settled, all_inside : bool
+    max_penetration : float
+        Metres.
+    sim_time : float
+        Simulated seconds of the accepted attempt.
+    steps : int
+    attempt : int
+        Index of the accepted (or last) attempt; its sub-seed is ``[recipe.seed, attempt]``.
+    failures : tuple of str
+        Why each earlier attempt was rejected.
+    wall_time : float
+        Seconds spent, all attempts; not part of the ground truth.
+    """
+
+    recipe: object
+    instances: tuple
+    T_world_bin: np.ndarray
+    settled: bool
+    all_inside: bool
+    max_penetration: float
+    sim_time: float
+    steps: int
+    attempt: int
+    failures: tuple = ()
+    wall_time: float = field(default=0.0, compare=False)
+
+    @property
+    def ok(self):
+        return self.settled and self.all_inside and self.max_penetration <= self.recipe.physics.max_penetration
+
+    def ground_truth(self):
+        """JSON-ready ground truth, identical bit for bit for the same recipe."""
+        return {
+            "T_world_bin": np.asarray(self.T_world_bin).tolist(),
+            "instances": [i.to_dict() for i in self.instances],
+            "checks": {
+                "ok": self.ok, "settled": self.settled, "all_inside": self.all_inside,
+                "max_penetration_m": self.max_penetration, "sim_time_s": self.sim_time, "steps": self.steps,
+                "attempt": self.attempt, "sub_seed": [self.recipe.seed, self.attempt],
+                "failures": list(self.failures),
+            },
+        }
+
+
+def drop(recipe, *, parts=None):
+    """Drop the recipe's parts into its bin and let them settle.
+
+    Parameters
+    ----------
+    recipe : scenes.recipe.SceneRecipe
+    parts : dict of str to scenes.part.Part, optional
+        Parts by recipe name; loaded with :func:`scenes.library.load_part` when missing.
+
+    Returns
+    -------
+    DropResult
+        ``ok`` is False only if every one of ``max_attempts`` attempts failed; it then
+        holds the last attempt.
+    """
+    parts = dict(parts or {})
+    for pc in recipe.parts:
+        if pc.part not in parts:
+            parts[pc.part] = load_part(pc.part, units=pc.units)
+    t0 = time.perf_counter()
+    failures = []
+    for attempt in range(recipe.physics.max_attempts):
+        result = _attempt(recipe, parts, attempt, tuple(failures))
+        if result.ok:
+            break
+        reason = _failure_reason(result)
+        failures.append(f"attempt {attempt}: {reason}")
+        if attempt + 1 < recipe.physics.max_attempts:
+            log.warning("drop of seed %d attempt %d failed (%s); re-dropping with sub-seed [%d, %d]",
+                        recipe.seed, attempt, reason, recipe.seed, attempt + 1)
+        else:
+            log.warning("drop of seed %d failed all %d attempts; keeping the last", recipe.seed, attempt + 1)
+    return _with(result, failures=tuple(failures[: result.attempt]), wall_time=time.perf_counter() - t0)
+
+
+def _with(result, **changes):
+    import dataclasses
+
+    return dataclasses.replace(result, **changes)
+
+
+def _failure_reason(r):
+    reasons = []
+    if not r.settled:
+        reasons.append(f"not settled after {r.sim_time:.1f} s")
+    if not r.all_inside:
+        reasons.append("a part left the bin")
+    if r.max_penetration > r.recipe.physics.max_penetration:
+        reasons.append(f"interpenetration {r.max_penetration * 1e3:.2f} mm")
+    return ", ".join(reasons)
+
+
+def _colors(recipe):
+    return {pc.part: PALETTE[i % len(PALETTE)] + (1.0,) for i, pc in enumerate(recipe.parts)}
+
+
+def spawn_grid(recipe, r_max):
+    """The spawn cells of one wave: centres ``(K, 2)`` in the bin's xy, and the cell size."""
+    lx, ly, _ = recipe.bin.inner_size
+    cell = 2.0 * r_max * 1.02
+    nx, ny = max(1, int(lx // cell)), max(1, int(ly // cell))
+    xs = (np.arange(nx) + 0.5) * (lx / nx) - lx / 2
+    ys = (np.arange(ny) + 0.5) * (ly / ny) - ly / 2
+    return np.array([(x, y) for y in ys for x in xs]), cell
+
+
+def spawn_wave(recipe, radii, z, rng):
+    """Start poses of one wave of parts, one per grid cell, at height ``z``.
+
+    Parameters
+    ----------
+    recipe : SceneRecipe
+    radii : (K,) array_like
+        Bounding radius of each part of the wave, metres; K <= number of cells.
+    z : float
+        Height of the centres, metres.
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    T_world_obj : (K, 4, 4) float64
+    """
+    lx, ly, _ = recipe.bin.inner_size
+    radii = np.asarray(radii, dtype=np.float64)
+    cells, cell = spawn_grid(recipe, float(radii.max()))
+    half = np.array([lx / 2, ly / 2])
+    poses = np.empty((len(radii), 4, 4))
+    for i, r in enumerate(radii):
+        room = np.maximum(0.0, np.minimum(half - np.abs(cells[i]) - r, cell / 2 - r))
+        xy = cells[i] + (rng.random(2) * 2 - 1) * room
+        poses[i] = make_transform(random_rotation(rng), (xy[0], xy[1], z))
+    return poses
+
+
+def _attempt(recipe, parts, attempt, failures, trace=None):
+    """One drop with sub-seed ``[recipe.seed, attempt]``; ``trace`` (a list) collects
+    ``(step, parts still moving)`` at every check, for diagnostics."""
+    rng = np.random.default_rng([recipe.seed, attempt])
+    names = [pc.part for pc in recipe.parts for _ in range(pc.count)]
+    order = rng.permutation(len(names))
+    names = [names[i] for i in order]
+    ph = recipe.physics
+    colors = _colors(recipe)
+    with Physics(ph) as physics:
+        T_world_bin = physics.add_bin(recipe.bin)
+        radii = np.array([parts[n].radius for n in names])
+        cells, cell = spawn_grid(recipe, float(radii.max()))
+        h = recipe.bin.inner_size[2]
+        check_every = max(1, int(round(0.02 / ph.timestep)))
+        hold_steps = int(np.ceil(ph.settle_hold_time / ph.timestep))
+        max_steps = int(np.ceil(ph.max_sim_time / ph.timestep))
+        max_wait = int(np.ceil(0.6 / ph.timestep))
+        bodies, steps, calm_since, settled = [], 0, None, False
+        waited = 0
+        while steps < max_steps:
+            if len(bodies) < len(names):
+                heights = np.array([physics.pose(b)[2, 3] for b in bodies]) if bodies else np.zeros(1)
+                z_spawn = h + cell / 2
+                if heights.max() < z_spawn - cell or waited >= max_wait:
+                    z_spawn = max(z_spawn, heights.max() + cell)
+                    wave = names[len(bodies): len(bodies) + len(cells)]
+                    poses = spawn_wave(recipe, radii[len(bodies): len(bodies) + len(wave)], z_spawn, rng)
+                    bodies += [physics.add_part(parts[n], T, color=colors[n]) for n, T in zip(wave, poses)]
+                    waited = 0
+                physics.step(check_every)
+                steps += check_every
+                waited += check_every
+                continue
+            physics.step(check_every)
+            steps += check_every
+            lin, ang = physics.speeds(bodies)
+            if np.all(lin < ph.settle_linear_speed) and np.all(ang < ph.settle_angular_speed):
+                calm_since = steps if calm_since is None else calm_since
+                if steps - calm_since >= hold_steps:
+                    settled = True
+                    break
+            else:
+                calm_since = None
+            if trace is not None:
+                trace.append((steps, int(np.sum((lin >= ph.settle_linear_speed) | (ang >= ph.settle_angular_speed)))))
+        instances = tuple(Instance(i, n, physics.pose(b)) for i, (n, b) in enumerate(zip(names, bodies)))
+        penetration = physics.max_penetration()
+    lx, ly, h = recipe.bin.inner_size
+    inside = all(
+        abs(inst.T_world_obj[0, 3]) < lx / 2 and abs(inst.T_world_obj[1, 3]) < ly / 2
+        and 0.0 < inst.T_world_obj[2, 3] < h
+        for inst in instances
+    )
+    return DropResult(
+        recipe=recipe, instances=instances, T_world_bin=T_world_bin, settled=settled, all_inside=inside,
+        max_penetration=penetration, sim_time=steps * ph.timestep, steps=steps, attempt=attempt,
+        failures=failures,
+    )
+
+
+def rebuild(result, parts):
+    """A fresh :class:`~sim.physics.Physics` world holding the bin and the parts of a
+    settled pile at their poses (rebuilding from a pose snapshot is deterministic,
+    pybullet's ``restoreState`` is not). The caller closes it.
+
+    Parameters
+    ----------
+    result : DropResult
+    parts : dict of str to scenes.part.Part
+
+    Returns
+    -------
+    physics : sim.physics.Physics
+    bodies : list of int, body id per instance
+    """
+    recipe = result.recipe
+    colors = _colors(recipe)
+    physics = Physics(recipe.physics)
+    physics.add_bin(recipe.bin)
+    bodies = [physics.add_part(parts[i.part], i.T_world_obj, color=colors[i.part]) for i in result.instances]
+    return physics, bodies

@@ -1,0 +1,1 @@
+"""Offline compilation of the interpretation tree from a CAD part (issue 5)."""

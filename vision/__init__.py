@@ -1,0 +1,1 @@
+"""Input maps, regions, features and recognition (issues 4 and 6)."""
