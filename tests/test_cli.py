@@ -1,0 +1,71 @@
+"""The binpick command: output files, exit statuses and one-line errors."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from binpick.cli import main
+
+
+def run(*args):
+    proc = subprocess.run([sys.executable, "-m", "binpick", *args], capture_output=True, text=True)
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+def test_parts_lists_the_library(capsys):
+    assert main(["parts"]) == 0
+    out = capsys.readouterr().out
+    for name in ("holed_block", "l_bracket", "t_pipe", "flanged_cylinder", "knob_plate"):
+        assert name in out
+    assert "60.0 x 40.0 x 24.0" in out and "continuous" in out and "C4" in out
+
+
+def test_drop_writes_recipe_poses_and_preview(tmp_path):
+    out = tmp_path / "drop"
+    code, stdout, stderr = run("drop", "--count", "6", "--seed", "2", "--out", str(out))
+    assert code == 0, stderr
+    assert stderr == ""
+    assert sorted(p.name for p in out.iterdir()) == ["poses.json", "preview.png", "recipe.json"]
+    poses = json.loads((out / "poses.json").read_text())
+    assert len(poses["instances"]) == 6 and poses["checks"]["ok"]
+    assert (out / "preview.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(tmp_path.glob(".*partial"))
+    # a rerun into its own earlier output replaces it
+    assert run("drop", "--count", "6", "--seed", "2", "--out", str(out))[0] == 0
+    assert json.loads((out / "poses.json").read_text()) == poses
+
+
+@pytest.mark.parametrize("args, message", [
+    (["drop", "--count", "0"], "argument --count: 0 is not a positive integer"),
+    (["drop", "--count", "many"], "argument --count: 'many' is not an integer"),
+    (["drop", "--seed", "-3"], "argument --seed: -3 is negative"),
+    (["drop", "--part", "sprocket"], "--part 'sprocket': not a built-in part"),
+    (["drop", "--part", "missing/part.stl"], "part.stl: not found"),
+    (["drop", "--units", "inch"], "argument --units: invalid choice: 'inch'"),
+    (["drop", "--recipe", "missing.json"], "--recipe missing.json: not found"),
+    (["bake"], "invalid choice: 'bake'"),
+])
+def test_bad_input_is_one_line_and_exit_2(tmp_path, args, message):
+    if args[0] == "drop":
+        args = args + ["--out", str(tmp_path / "o")]
+    code, stdout, stderr = run(*args)
+    assert code == 2
+    assert message in stderr
+    assert len(stderr.strip().splitlines()) == 1, stderr
+    assert "Traceback" not in stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_drop_refuses_to_overwrite_a_foreign_folder(tmp_path):
+    (tmp_path / "mine.txt").write_text("keep me")
+    code, _, stderr = run("drop", "--count", "2", "--out", str(tmp_path))
+    assert code == 2 and "holds no poses.json" in stderr
+    assert (tmp_path / "mine.txt").read_text() == "keep me"
+
+
+def test_every_subcommand_has_help():
+    for args in (["--help"], ["parts", "--help"], ["drop", "--help"]):
+        code, stdout, _ = run(*args)
+        assert code == 0 and "usage: binpick" in stdout
