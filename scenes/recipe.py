@@ -51,11 +51,17 @@ class PhysicsSettings:
     timestep : float
         Seconds per physics step.
     solver_iterations : int
+        Bullet's sequential-impulse iterations per step. At 50 a 60-part pile jitters
+        (parts under load turning at 0.05-0.2 rad/s) and never settles; at 100 it settles
+        in about 3.5 simulated seconds (``benchmarks/settle.py``).
     friction, rolling_friction, spinning_friction, restitution : float
         Contact coefficients of parts and bin.
     cone_friction : bool
         Bullet's exact friction cone instead of its pyramid approximation; the cone
         leaves piles creeping longer (measured in ``benchmarks/settle.py``).
+    contact_breaking_threshold : float
+        Metres; Bullet keeps contact points this far apart. Its default (0.02 m) is most of
+        a part's size here and keeps piles jittering.
     linear_damping, angular_damping : float
     settle_linear_speed : float
         m/s; settled when every part moves slower than this ...
@@ -72,12 +78,13 @@ class PhysicsSettings:
     """
 
     timestep: float = 1.0 / 240.0
-    solver_iterations: int = 50
+    solver_iterations: int = 100
     friction: float = 0.6
     rolling_friction: float = 0.0005
     spinning_friction: float = 0.001
     restitution: float = 0.0
     cone_friction: bool = False
+    contact_breaking_threshold: float = 0.002
     linear_damping: float = 0.04
     angular_damping: float = 0.04
     settle_linear_speed: float = 0.005
@@ -209,7 +216,7 @@ def _check_recipe(r):
     if any(not s > 0 for s in r.bin.inner_size) or not r.bin.wall_thickness > 0:
         raise InputError(f"recipe.bin: {r.bin}; expected positive sizes")
     ph = r.physics
-    for name in ("timestep", "settle_linear_speed", "settle_angular_speed", "max_sim_time", "max_penetration"):
+    for name in ("timestep", "contact_breaking_threshold", "settle_linear_speed", "settle_angular_speed", "max_sim_time", "max_penetration"):
         if not getattr(ph, name) > 0:
             raise InputError(f"recipe.physics.{name}: {getattr(ph, name)!r}; expected a positive number")
     if ph.timestep > 0.02:

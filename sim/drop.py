@@ -1,20 +1,23 @@
 """Dropping parts into a bin until the pile settles, with exact ground truth.
 
 Spawning. Parts arrive in waves: one part per cell of a grid one bounding-sphere
-diameter wide over the bin, just above the rim, each at a random orientation and
-jittered inside its cell, so no two start in contact. The next wave comes when the last
-has fallen clear of the spawn level (or after 0.6 s, above the pile if the bin is full).
+diameter wide over the bin, each at a random orientation and jittered inside its cell,
+just above the rim, so no two start in contact. The next wave comes when the last has
+fallen clear of the spawn level (or after 0.6 s, then above the pile if the bin is full).
 Dropping everything at once from a tall column made parts arrive fast enough to bounce
-out and left long settling tails. All random numbers come from
+out and set off avalanches that left long settling tails (measured in
+``benchmarks/settle.py``). All random numbers come from
 ``numpy.random.default_rng([recipe.seed, attempt])``.
 
 Settling. The pile is settled when every part moves slower than
 ``settle_linear_speed`` and turns slower than ``settle_angular_speed`` for
-``settle_hold_time`` seconds. Bodies may fall asleep (Bullet deactivation), which stops
-micro-jitter from keeping a pile "unsettled" forever.
+``settle_hold_time`` seconds. Speeds are measured from the change of each part's pose over
+each 20 ms check interval, not from Bullet's instantaneous velocities: in a deep pile those
+carry solver chatter of 0.05-0.15 rad/s on parts that do not move (measured on 60-part
+piles), which kept a settled pile "moving" for seconds.
 
-Checks. After settling every part must lie inside the bin (its centre of mass within the
-inner box) and no contact may interpenetrate deeper than ``max_penetration``; a failed
+Checks. After settling every part must lie inside the bin (its centre of mass over the
+bin's inner footprint and above its floor; a full bin may heap above the rim) and no contact may interpenetrate deeper than ``max_penetration``; a failed
 attempt is re-dropped with the next sub-seed and the user is told through logging.
 """
 
@@ -153,6 +156,30 @@ def _failure_reason(r):
     return ", ".join(reasons)
 
 
+WAVE_LEVELS = 2  # grid levels spawned at once
+WAVE_MAX_WAIT = 0.6  # s: the longest a wave waits for the last to fall clear of the spawn level
+WAVE_CLEARANCE = 0.005  # m between the highest part's centre + one cell and a wave spawned above a full bin
+
+
+def pose_speeds(T_before, T_after, dt):
+    """Linear and angular speed of bodies from two pose snapshots.
+
+    Parameters
+    ----------
+    T_before, T_after : (N, 4, 4) float64, poses ``dt`` seconds apart.
+    dt : float, seconds.
+
+    Returns
+    -------
+    linear : (N,) float64, m/s, of the origin of each frame.
+    angular : (N,) float64, rad/s.
+    """
+    linear = np.linalg.norm(T_after[:, :3, 3] - T_before[:, :3, 3], axis=1) / dt
+    R_rel = np.einsum("nij,nkj->nik", T_after[:, :3, :3], T_before[:, :3, :3])
+    cos = np.clip((np.trace(R_rel, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+    return linear, np.arccos(cos) / dt
+
+
 def _colors(recipe):
     return {pc.part: PALETTE[i % len(PALETTE)] + (1.0,) for i, pc in enumerate(recipe.parts)}
 
@@ -167,17 +194,20 @@ def spawn_grid(recipe, r_max):
     return np.array([(x, y) for y in ys for x in xs]), cell
 
 
-def spawn_wave(recipe, radii, z, rng):
-    """Start poses of one wave of parts, one per grid cell, at height ``z``.
+def spawn_wave(recipe, radii, z, rng, *, r_max=None, levels=1):
+    """Start poses of one wave of parts: one per grid cell, level by level from height ``z``.
 
     Parameters
     ----------
     recipe : SceneRecipe
     radii : (K,) array_like
-        Bounding radius of each part of the wave, metres; K <= number of cells.
+        Bounding radius of each part of the wave, metres; K <= levels x number of cells.
     z : float
-        Height of the centres, metres.
+        Height of the centres of the lowest level, metres; each level is one cell higher.
     rng : numpy.random.Generator
+    r_max : float, optional
+        Bounding radius the grid is sized for (default: the largest of ``radii``).
+    levels : int
 
     Returns
     -------
@@ -185,13 +215,16 @@ def spawn_wave(recipe, radii, z, rng):
     """
     lx, ly, _ = recipe.bin.inner_size
     radii = np.asarray(radii, dtype=np.float64)
-    cells, cell = spawn_grid(recipe, float(radii.max()))
+    cells, cell = spawn_grid(recipe, float(radii.max()) if r_max is None else r_max)
+    if len(radii) > levels * len(cells):
+        raise ValueError(f"a wave holds at most {levels * len(cells)} parts, got {len(radii)}")
     half = np.array([lx / 2, ly / 2])
     poses = np.empty((len(radii), 4, 4))
     for i, r in enumerate(radii):
-        room = np.maximum(0.0, np.minimum(half - np.abs(cells[i]) - r, cell / 2 - r))
-        xy = cells[i] + (rng.random(2) * 2 - 1) * room
-        poses[i] = make_transform(random_rotation(rng), (xy[0], xy[1], z))
+        level, slot = divmod(i, len(cells))
+        room = np.maximum(0.0, np.minimum(half - np.abs(cells[slot]) - r, cell / 2 - r))
+        xy = cells[slot] + (rng.random(2) * 2 - 1) * room
+        poses[i] = make_transform(random_rotation(rng), (xy[0], xy[1], z + level * cell))
     return poses
 
 
@@ -212,26 +245,28 @@ def _attempt(recipe, parts, attempt, failures, trace=None):
         check_every = max(1, int(round(0.02 / ph.timestep)))
         hold_steps = int(np.ceil(ph.settle_hold_time / ph.timestep))
         max_steps = int(np.ceil(ph.max_sim_time / ph.timestep))
-        max_wait = int(np.ceil(0.6 / ph.timestep))
+        max_wait = int(np.ceil(WAVE_MAX_WAIT / ph.timestep))
         bodies, steps, calm_since, settled = [], 0, None, False
         waited = 0
         while steps < max_steps:
             if len(bodies) < len(names):
                 heights = np.array([physics.pose(b)[2, 3] for b in bodies]) if bodies else np.zeros(1)
                 z_spawn = h + cell / 2
-                if heights.max() < z_spawn - cell or waited >= max_wait:
-                    z_spawn = max(z_spawn, heights.max() + cell)
-                    wave = names[len(bodies): len(bodies) + len(cells)]
-                    poses = spawn_wave(recipe, radii[len(bodies): len(bodies) + len(wave)], z_spawn, rng)
+                if heights.max() < z_spawn - cell or waited >= max_wait:  # the last wave fell clear
+                    z_spawn = max(z_spawn, heights.max() + cell + WAVE_CLEARANCE)
+                    wave = names[len(bodies): len(bodies) + WAVE_LEVELS * len(cells)]
+                    poses = spawn_wave(recipe, radii[len(bodies): len(bodies) + len(wave)], z_spawn, rng,
+                                       r_max=float(radii.max()), levels=WAVE_LEVELS)
                     bodies += [physics.add_part(parts[n], T, color=colors[n]) for n, T in zip(wave, poses)]
                     waited = 0
                 physics.step(check_every)
                 steps += check_every
                 waited += check_every
                 continue
+            before = physics.poses(bodies)
             physics.step(check_every)
             steps += check_every
-            lin, ang = physics.speeds(bodies)
+            lin, ang = pose_speeds(before, physics.poses(bodies), check_every * ph.timestep)
             if np.all(lin < ph.settle_linear_speed) and np.all(ang < ph.settle_angular_speed):
                 calm_since = steps if calm_since is None else calm_since
                 if steps - calm_since >= hold_steps:
@@ -245,8 +280,7 @@ def _attempt(recipe, parts, attempt, failures, trace=None):
         penetration = physics.max_penetration()
     lx, ly, h = recipe.bin.inner_size
     inside = all(
-        abs(inst.T_world_obj[0, 3]) < lx / 2 and abs(inst.T_world_obj[1, 3]) < ly / 2
-        and 0.0 < inst.T_world_obj[2, 3] < h
+        abs(inst.T_world_obj[0, 3]) < lx / 2 and abs(inst.T_world_obj[1, 3]) < ly / 2 and inst.T_world_obj[2, 3] > 0.0
         for inst in instances
     )
     return DropResult(

@@ -57,7 +57,8 @@ class Physics:
         p.setGravity(0, 0, -9.81, physicsClientId=cid)
         p.setPhysicsEngineParameter(
             fixedTimeStep=settings.timestep, numSolverIterations=settings.solver_iterations,
-            deterministicOverlappingPairs=1, enableConeFriction=int(settings.cone_friction), physicsClientId=cid,
+            deterministicOverlappingPairs=1, enableConeFriction=int(settings.cone_friction),
+            contactBreakingThreshold=settings.contact_breaking_threshold, physicsClientId=cid,
         )
         self._shapes = {}  # mesh hash -> (collision id, visual id, T_principal_obj)
         self.bodies = []  # body ids of parts, in insertion order
@@ -162,6 +163,11 @@ class Physics:
         pos, orn = self._p.getBasePositionAndOrientation(body, physicsClientId=self._cid)
         T_world_body = make_transform(quat_to_matrix(orn), pos)
         return T_world_body @ self._T_principal_obj[body]
+
+    def poses(self, bodies=None):
+        """``T_world_obj`` of several part bodies, ``(N, 4, 4) float64``."""
+        bodies = self.bodies if bodies is None else bodies
+        return np.stack([self.pose(b) for b in bodies]) if bodies else np.zeros((0, 4, 4))
 
     def speeds(self, bodies=None):
         """Linear (m/s) and angular (rad/s) speed of each part body, two ``(N,)`` arrays."""
