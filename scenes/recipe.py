@@ -79,7 +79,7 @@ class PhysicsSettings:
 
     timestep: float = 1.0 / 240.0
     solver_iterations: int = 100
-    friction: float = 0.6
+    friction: float = 0.5
     rolling_friction: float = 0.0005
     spinning_friction: float = 0.001
     restitution: float = 0.0

@@ -34,12 +34,19 @@ def invert_transform(T):
 
 def quat_to_matrix(q_xyzw):
     """Rotation matrix ``(3, 3) float64`` of a quaternion ``(x, y, z, w)`` (normalised here)."""
-    x, y, z, w = np.asarray(q_xyzw, dtype=np.float64) / np.linalg.norm(q_xyzw)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    return quats_to_matrices(np.asarray(q_xyzw, dtype=np.float64)[None])[0]
+
+
+def quats_to_matrices(q_xyzw):
+    """Rotation matrices ``(N, 3, 3) float64`` of quaternions ``(N, 4)`` in ``(x, y, z, w)`` order."""
+    q = np.asarray(q_xyzw, dtype=np.float64)
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    x, y, z, w = q.T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=-1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=-1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=-1),
+    ], axis=1)
 
 
 def matrix_to_quat(R):

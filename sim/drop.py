@@ -11,10 +11,11 @@ out and set off avalanches that left long settling tails (measured in
 
 Settling. The pile is settled when every part moves slower than
 ``settle_linear_speed`` and turns slower than ``settle_angular_speed`` for
-``settle_hold_time`` seconds. Speeds are measured from the change of each part's pose over
-each 20 ms check interval, not from Bullet's instantaneous velocities: in a deep pile those
-carry solver chatter of 0.05-0.15 rad/s on parts that do not move (measured on 60-part
-piles), which kept a settled pile "moving" for seconds.
+``settle_hold_time`` seconds: its pose changes by less than speed x hold time over the
+window, and in no 20 ms check interval of it does it move faster than 4x those speeds.
+Speeds come from pose changes, not from Bullet's instantaneous velocities: in a deep pile
+those carry solver chatter of 0.05-0.15 rad/s on parts that go nowhere (measured on 60-part
+piles), which kept settled piles "moving" for seconds.
 
 Checks. After settling every part must lie inside the bin (its centre of mass over the
 bin's inner footprint and above its floor; a full bin may heap above the rim) and no contact may interpenetrate deeper than ``max_penetration``; a failed
@@ -156,6 +157,7 @@ def _failure_reason(r):
     return ", ".join(reasons)
 
 
+SURGE_FACTOR = 4.0  # no part may move faster than this x the settle speeds in any 20 ms of the hold window
 WAVE_LEVELS = 2  # grid levels spawned at once
 WAVE_MAX_WAIT = 0.6  # s: the longest a wave waits for the last to fall clear of the spawn level
 WAVE_CLEARANCE = 0.005  # m between the highest part's centre + one cell and a wave spawned above a full bin
@@ -243,14 +245,15 @@ def _attempt(recipe, parts, attempt, failures, trace=None):
         cells, cell = spawn_grid(recipe, float(radii.max()))
         h = recipe.bin.inner_size[2]
         check_every = max(1, int(round(0.02 / ph.timestep)))
-        hold_steps = int(np.ceil(ph.settle_hold_time / ph.timestep))
+        interval = check_every * ph.timestep
+        n_hold = max(1, int(np.ceil(ph.settle_hold_time / interval - 1e-9)))  # check intervals per hold window
         max_steps = int(np.ceil(ph.max_sim_time / ph.timestep))
         max_wait = int(np.ceil(WAVE_MAX_WAIT / ph.timestep))
-        bodies, steps, calm_since, settled = [], 0, None, False
+        bodies, steps, settled = [], 0, False
         waited = 0
         while steps < max_steps:
             if len(bodies) < len(names):
-                heights = np.array([physics.pose(b)[2, 3] for b in bodies]) if bodies else np.zeros(1)
+                heights = physics.poses(bodies)[:, 2, 3] if bodies else np.zeros(1)
                 z_spawn = h + cell / 2
                 if heights.max() < z_spawn - cell or waited >= max_wait:  # the last wave fell clear
                     z_spawn = max(z_spawn, heights.max() + cell + WAVE_CLEARANCE)
@@ -262,21 +265,23 @@ def _attempt(recipe, parts, attempt, failures, trace=None):
                 physics.step(check_every)
                 steps += check_every
                 waited += check_every
+                history = [physics.poses(bodies)]
                 continue
-            before = physics.poses(bodies)
             physics.step(check_every)
             steps += check_every
-            lin, ang = pose_speeds(before, physics.poses(bodies), check_every * ph.timestep)
-            if np.all(lin < ph.settle_linear_speed) and np.all(ang < ph.settle_angular_speed):
-                calm_since = steps if calm_since is None else calm_since
-                if steps - calm_since >= hold_steps:
+            history.append(physics.poses(bodies))
+            lin, ang = pose_speeds(history[-2], history[-1], interval)
+            if np.any(lin >= SURGE_FACTOR * ph.settle_linear_speed) or np.any(ang >= SURGE_FACTOR * ph.settle_angular_speed):
+                history = history[-1:]  # a surge: the hold window starts again
+            elif len(history) > n_hold:
+                history = history[-n_hold - 1:]
+                lin, ang = pose_speeds(history[0], history[-1], n_hold * interval)
+                if np.all(lin < ph.settle_linear_speed) and np.all(ang < ph.settle_angular_speed):
                     settled = True
                     break
-            else:
-                calm_since = None
             if trace is not None:
                 trace.append((steps, int(np.sum((lin >= ph.settle_linear_speed) | (ang >= ph.settle_angular_speed)))))
-        instances = tuple(Instance(i, n, physics.pose(b)) for i, (n, b) in enumerate(zip(names, bodies)))
+        instances = tuple(Instance(i, n, T) for i, (n, T) in enumerate(zip(names, physics.poses(bodies))))
         penetration = physics.max_penetration()
     lx, ly, h = recipe.bin.inner_size
     inside = all(

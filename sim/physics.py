@@ -16,7 +16,7 @@ import numpy as np
 from scenes.decompose import hull_file
 from scenes.errors import MissingDependencyError
 from scenes.files import atomic_write_text, cache_dir
-from scenes.transforms import invert_transform, make_transform, matrix_to_quat, quat_to_matrix
+from scenes.transforms import invert_transform, make_transform, matrix_to_quat, quat_to_matrix, quats_to_matrices
 
 
 def _pybullet():
@@ -165,9 +165,16 @@ class Physics:
         return T_world_body @ self._T_principal_obj[body]
 
     def poses(self, bodies=None):
-        """``T_world_obj`` of several part bodies, ``(N, 4, 4) float64``."""
+        """``T_world_obj`` of several part bodies, ``(N, 4, 4) float64`` (vectorised :meth:`pose`)."""
         bodies = self.bodies if bodies is None else bodies
-        return np.stack([self.pose(b) for b in bodies]) if bodies else np.zeros((0, 4, 4))
+        if not bodies:
+            return np.zeros((0, 4, 4))
+        states = [self._p.getBasePositionAndOrientation(b, physicsClientId=self._cid) for b in bodies]
+        T_world_body = np.zeros((len(bodies), 4, 4))
+        T_world_body[:, :3, :3] = quats_to_matrices(np.array([q for _, q in states]))
+        T_world_body[:, :3, 3] = [p for p, _ in states]
+        T_world_body[:, 3, 3] = 1.0
+        return T_world_body @ np.stack([self._T_principal_obj[b] for b in bodies])
 
     def speeds(self, bodies=None):
         """Linear (m/s) and angular (rad/s) speed of each part body, two ``(N,)`` arrays."""

@@ -67,3 +67,31 @@ def test_other_seed_other_pile(result):
     a = np.array([i.T_world_obj for i in result.instances])
     b = np.array([i.T_world_obj for i in other.instances])
     assert not np.allclose(a, b)
+
+
+def test_pose_speeds_known_answer():
+    from scenes.transforms import axis_angle_matrix, make_transform
+    from sim.drop import pose_speeds
+
+    before = np.stack([np.eye(4), np.eye(4)])
+    after = np.stack([make_transform(np.eye(3), [0.003, 0.004, 0.0]),
+                      make_transform(axis_angle_matrix([1, 1, 0], 0.02), [0, 0, 0])])
+    lin, ang = pose_speeds(before, after, 0.5)
+    np.testing.assert_allclose(lin, [0.01, 0.0], atol=1e-15)
+    np.testing.assert_allclose(ang, [0.0, 0.04], atol=1e-12)
+
+
+def test_a_spawned_wave_has_no_two_parts_in_contact():
+    from sim.drop import spawn_grid, spawn_wave
+
+    cells, cell = spawn_grid(RECIPE, 0.037)
+    n = 2 * len(cells)
+    assert cell == pytest.approx(2 * 0.037 * 1.02) and len(cells) == 3 * 2
+    poses = spawn_wave(RECIPE, np.full(n, 0.037), 0.2, np.random.default_rng(0), levels=2)
+    centres = poses[:, :3, 3]
+    d = np.linalg.norm(centres[:, None] - centres[None], axis=-1) + np.eye(n)
+    assert d.min() >= 2 * 0.037
+    lx, ly, _ = RECIPE.bin.inner_size
+    assert np.all(np.abs(centres[:, 0]) <= lx / 2 - 0.037) and np.all(np.abs(centres[:, 1]) <= ly / 2 - 0.037)
+    with pytest.raises(ValueError, match=f"a wave holds at most {n} parts, got {n + 1}"):
+        spawn_wave(RECIPE, np.full(n + 1, 0.037), 0.2, np.random.default_rng(0), levels=2)
