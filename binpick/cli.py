@@ -46,13 +46,26 @@ def _seed(text):
     return value
 
 
+def _density(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 100.0 <= value <= 25000.0:
+        raise argparse.ArgumentTypeError(f"{value:g} is outside 100-25000 kg/m^3")
+    return value
+
+
 def _add_part_args(parser, *, default_part=True):
     from scenes.library import DEFAULT_PART
+    from scenes.part import DEFAULT_DENSITY
 
     parser.add_argument("--part", default=DEFAULT_PART if default_part else None, metavar="NAME|FILE",
                         help=f"built-in part name or mesh file (default: {DEFAULT_PART})" if default_part
                         else "also show this built-in part or mesh file")
     parser.add_argument("--units", choices=("mm", "m"), default="mm", help="unit of a mesh file (default: mm)")
+    parser.add_argument("--density", type=_density, default=DEFAULT_DENSITY, metavar="KG_M3",
+                        help=f"material density in kg/m^3 (default: {DEFAULT_DENSITY:g}, aluminium)")
 
 
 def build_parser():
@@ -103,9 +116,9 @@ def _run(argv):
 def cmd_parts(args):
     from scenes.library import builtin_names, describe, load_part
 
-    rows = [(load_part(n), describe(n)) for n in builtin_names()]
+    rows = [(load_part(n, density=args.density), describe(n)) for n in builtin_names()]
     if args.part:
-        part = load_part(args.part, units=args.units)
+        part = load_part(args.part, units=args.units, density=args.density)
         rows.append((part, part.source))
     header = ("name", "size mm (x y z)", "faces", "symmetry", "volume cm3", "mass g", "description")
     table = [header]
@@ -135,8 +148,8 @@ def cmd_drop(args):
         recipe = SceneRecipe.load(args.recipe)
     else:
         spec = str(Path(args.part).resolve()) if is_mesh_path(args.part) else args.part
-        recipe = SceneRecipe(parts=(PartCount(spec, args.count, args.units),), seed=args.seed)
-    parts = {pc.part: load_part(pc.part, units=pc.units) for pc in recipe.parts}
+        recipe = SceneRecipe(parts=(PartCount(spec, args.count, args.units, args.density),), seed=args.seed)
+    parts = {pc.part: load_part(pc.part, units=pc.units, density=pc.density) for pc in recipe.parts}
     t0 = time.perf_counter()
     result = drop(recipe, parts=parts)
     with staged_output_dir(args.out, marker="poses.json") as stage:

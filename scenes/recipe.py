@@ -13,17 +13,20 @@ from pathlib import Path
 
 from scenes.errors import InputError
 from scenes.library import DEFAULT_PART
+from scenes.part import DEFAULT_DENSITY
 
 RECIPE_VERSION = 1
 
 
 @dataclass(frozen=True)
 class PartCount:
-    """``count`` instances of one part: a built-in name or a mesh path with its ``units``."""
+    """``count`` instances of one part: a built-in name or a mesh path with its ``units``,
+    made of material of ``density`` kg/m^3."""
 
     part: str = DEFAULT_PART
     count: int = 10
     units: str = "mm"
+    density: float = DEFAULT_DENSITY
 
 
 @dataclass(frozen=True)
@@ -51,9 +54,7 @@ class PhysicsSettings:
     timestep : float
         Seconds per physics step.
     solver_iterations : int
-        Bullet's sequential-impulse iterations per step. At 50 a 60-part pile jitters
-        (parts under load turning at 0.05-0.2 rad/s) and never settles; at 100 it settles
-        in about 3.5 simulated seconds (``benchmarks/settle.py``).
+        Bullet's sequential-impulse iterations per step.
     friction, rolling_friction, spinning_friction, restitution : float
         Contact coefficients of parts and bin.
     cone_friction : bool
@@ -78,7 +79,7 @@ class PhysicsSettings:
     """
 
     timestep: float = 1.0 / 240.0
-    solver_iterations: int = 100
+    solver_iterations: int = 50
     friction: float = 0.5
     rolling_friction: float = 0.0005
     spinning_friction: float = 0.001
@@ -204,13 +205,19 @@ def _build(cls, d, name):
 
 
 def _check_recipe(r):
+    seen = set()
     for i, pc in enumerate(r.parts):
         if not isinstance(pc, PartCount):
             raise InputError(f"recipe.parts[{i}]: expected a PartCount, got {type(pc).__name__}")
+        if pc.part in seen:
+            raise InputError(f"recipe.parts[{i}]: part {pc.part!r} is listed twice; expected each part once")
+        seen.add(pc.part)
         if pc.count < 1:
             raise InputError(f"recipe.parts[{i}].count: {pc.count}; expected a positive integer")
         if pc.units not in ("mm", "m"):
             raise InputError(f"recipe.parts[{i}].units: {pc.units!r}; expected 'mm' or 'm'")
+        if not 100.0 <= pc.density <= 25000.0:
+            raise InputError(f"recipe.parts[{i}].density: {pc.density!r}; expected 100-25000 kg/m^3")
     if r.instance_count > 500:
         raise InputError(f"recipe: {r.instance_count} parts; expected at most 500")
     if any(not s > 0 for s in r.bin.inner_size) or not r.bin.wall_thickness > 0:

@@ -123,7 +123,7 @@ def drop(recipe, *, parts=None):
     parts = dict(parts or {})
     for pc in recipe.parts:
         if pc.part not in parts:
-            parts[pc.part] = load_part(pc.part, units=pc.units)
+            parts[pc.part] = load_part(pc.part, units=pc.units, density=pc.density)
     t0 = time.perf_counter()
     failures = []
     for attempt in range(recipe.physics.max_attempts):

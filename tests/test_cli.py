@@ -44,6 +44,7 @@ def test_drop_writes_recipe_poses_and_preview(tmp_path):
     (["drop", "--part", "sprocket"], "--part 'sprocket': not a built-in part"),
     (["drop", "--part", "missing/part.stl"], "part.stl: not found"),
     (["drop", "--units", "inch"], "argument --units: invalid choice: 'inch'"),
+    (["drop", "--density", "-5"], "argument --density: -5 is outside 100-25000 kg/m^3"),
     (["drop", "--recipe", "missing.json"], "--recipe missing.json: not found"),
     (["bake"], "invalid choice: 'bake'"),
 ])

@@ -10,7 +10,7 @@ from scenes.recipe import BinSpec, PartCount, PhysicsSettings, SceneRecipe
 
 def test_json_round_trip_is_exact():
     recipe = SceneRecipe(
-        parts=(PartCount("holed_block", 7), PartCount("/data/my part.stl", 3, "m")),
+        parts=(PartCount("holed_block", 7), PartCount("/data/my part.stl", 3, "m", 7850.0)),
         seed=12345,
         bin=BinSpec(inner_size=(0.1 + 0.2, 1 / 3, 0.15), wall_thickness=0.0123456789012345),
         physics=PhysicsSettings(timestep=1 / 240, friction=0.7000000000000001, cone_friction=True),
@@ -45,6 +45,8 @@ def test_recipes_are_frozen_and_replace_copies():
     ({"physics": {"timestep": 0.5}}, r"recipe.physics.timestep: 0.5; expected at most 0.02 s"),
     ({"physics": {"cone_friction": 1}}, r"recipe.physics.cone_friction: 1; expected true or false"),
     ({"colour": "red"}, r"recipe: unknown key 'colour'"),
+    ({"parts": [{"part": "t_pipe", "count": 1}, {"part": "t_pipe", "count": 2}]}, r"part 't_pipe' is listed twice"),
+    ({"parts": [{"part": "t_pipe", "count": 1, "density": 1e6}]}, r"density: 1000000.0; expected 100-25000 kg/m\^3"),
     ({"version": 99}, r"recipe: version 99; expected 1"),
     ({"parts": [{"part": "x.stl", "count": 1, "units": "cm"}]}, r"units: 'cm'; expected 'mm' or 'm'"),
 ])
