@@ -85,7 +85,8 @@ def build_parser():
     _add_part_args(p)
     p.add_argument("--count", type=_positive_int, default=20, help="number of parts (default: 20)")
     p.add_argument("--seed", type=_seed, default=0, help="random seed (default: 0)")
-    p.add_argument("--recipe", metavar="FILE", help="scene recipe JSON (overrides --part/--count/--seed)")
+    p.add_argument("--recipe", metavar="FILE|NAME",
+                   help="scene recipe JSON file or built-in recipe name, e.g. mixed (overrides --part/--count/--seed)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.set_defaults(func=cmd_drop)
     return parser
@@ -100,6 +101,7 @@ def _run(argv):
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
+    logging.getLogger("scenes.decompose").setLevel(logging.INFO)  # a first decomposition is slow: say so
     try:
         return args.func(args)
     except InputError as exc:

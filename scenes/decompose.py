@@ -54,6 +54,8 @@ def hull_file(mesh, *, settings=DecompositionSettings(), folder=None):
     path = folder / f"{mesh_hash(mesh)[:32]}-{settings.key}.obj"
     if path.is_file():
         return path
+    log.info("convex decomposition of a %d-triangle mesh with CoACD: first use, can take a minute, cached afterwards",
+             len(mesh.faces))
     hulls = _run_coacd(mesh, settings)
     atomic_write_text(path, _hulls_to_obj(hulls))
     log.info("convex decomposition: %d hulls cached in %s", len(hulls), path)

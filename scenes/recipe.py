@@ -16,6 +16,7 @@ from scenes.library import DEFAULT_PART
 from scenes.part import DEFAULT_DENSITY
 
 RECIPE_VERSION = 1
+RECIPES_DIR = Path(__file__).parent / "recipes"
 
 
 @dataclass(frozen=True)
@@ -153,10 +154,21 @@ class SceneRecipe:
 
     @classmethod
     def load(cls, path):
+        """A recipe from a JSON file, or a built-in recipe by name (:func:`builtin_recipes`)."""
+        spec = str(path)
+        if spec in builtin_recipes():
+            path = RECIPES_DIR / f"{spec}.json"
         path = Path(path)
         if not path.is_file():
-            raise InputError(f"--recipe {path}: not found; expected a recipe JSON file")
+            raise InputError(
+                f"--recipe {spec}: not found; expected a recipe JSON file or one of {', '.join(builtin_recipes())}"
+            )
         return cls.from_json(path.read_text(encoding="utf-8"), name=f"recipe {path}")
+
+
+def builtin_recipes():
+    """Names of the recipes shipped in ``scenes/recipes/``."""
+    return tuple(sorted(p.stem for p in RECIPES_DIR.glob("*.json")))
 
 
 def _no_unknown_keys(d, cls, name):

@@ -116,7 +116,7 @@ def knob_plate():
     # boss and cap as one revolved profile (r, z), so their rims share vertices
     zc = 26 - math.sqrt(16**2 - 12**2)
     start = math.atan2(26 - zc, 12)
-    arc = [(16 * math.cos(a), zc + 16 * math.sin(a)) for a in np.linspace(start, math.pi / 2, 12)]
+    arc = [(16 * math.cos(a), zc + 16 * math.sin(a)) for a in np.linspace(start, math.pi / 2, 7)]
     profile = [(0.0, 7.5), (12.0, 7.5)] + arc[:-1] + [(0.0, zc + 16)]
     boss = m.revolve(_manifold().CrossSection([profile]), SEGMENTS)
     return solid + boss

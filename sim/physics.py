@@ -96,7 +96,9 @@ class Physics:
         ]
         # a wide ground so a part that escapes comes to rest and is reported, not lost
         ground = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
-        self.bin_bodies.append(p.createMultiBody(0, ground, basePosition=(0, 0, -t), physicsClientId=cid))
+        floor = p.createVisualShape(p.GEOM_BOX, halfExtents=(2.0, 2.0, 0.0005), rgbaColor=(0.82, 0.82, 0.8, 1),
+                                    physicsClientId=cid)
+        self.bin_bodies.append(p.createMultiBody(0, ground, floor, basePosition=(0, 0, -t), physicsClientId=cid))
         for half, centre in boxes:
             col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=cid)
             vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=(0.55, 0.57, 0.6, 1),

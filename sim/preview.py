@@ -46,7 +46,7 @@ def preview_views(bin_spec, width=480, height=360):
     span = max(lx, ly)
     top = look_at_matrices((0, 0, 0.9), (0, 0, 0), (0, 1, 0), fov_deg=2 * np.rad2deg(np.arctan(0.62 * span / 0.9)),
                            width=width, height=height)
-    oblique = look_at_matrices((0.0, -0.42, 0.62), (0, 0, 0.0), (0, 0, 1), fov_deg=42, width=width, height=height)
+    oblique = look_at_matrices((0.0, -0.33, 0.68), (0, 0, 0.0), (0, 0, 1), fov_deg=40, width=width, height=height)
     return [("top", *top), ("oblique", *oblique)]
 
 

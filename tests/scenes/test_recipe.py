@@ -60,3 +60,11 @@ def test_invalid_json_and_missing_file(tmp_path):
         SceneRecipe.from_json("{parts: ")
     with pytest.raises(InputError, match=r"--recipe .*nope.json: not found"):
         SceneRecipe.load(tmp_path / "nope.json")
+
+
+def test_builtin_recipes_load():
+    from scenes.recipe import builtin_recipes
+
+    assert "mixed" in builtin_recipes()
+    recipe = SceneRecipe.load("mixed")
+    assert len(recipe.parts) == 5 and recipe.instance_count == 28
