@@ -26,24 +26,19 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
 
 
-def _positive_int(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} is not a positive integer")
-    return value
+def _int_at_least(minimum, what):
+    """argparse type: an integer >= ``minimum``; ``what`` names it in the error."""
 
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{value} is not {what}")
+        return value
 
-def _seed(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{value} is negative; expected a seed >= 0")
-    return value
+    return parse
 
 
 def _density(text):
@@ -83,8 +78,8 @@ def build_parser():
                        description="Drop parts into the bin until the pile settles; write the recipe, the "
                                    "ground-truth poses and a preview picture into --out.")
     _add_part_args(p)
-    p.add_argument("--count", type=_positive_int, default=20, help="number of parts (default: 20)")
-    p.add_argument("--seed", type=_seed, default=0, help="random seed (default: 0)")
+    p.add_argument("--count", type=_int_at_least(1, "a positive integer"), default=20, help="number of parts (default: 20)")
+    p.add_argument("--seed", type=_int_at_least(0, "a seed >= 0"), default=0, help="random seed (default: 0)")
     p.add_argument("--recipe", metavar="FILE|NAME",
                    help="scene recipe JSON file or built-in recipe name, e.g. mixed (overrides --part/--count/--seed)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from scenes.errors import InputError
 from scenes.faces import segment_faces
 from scenes.symmetry import detect_symmetry
 from scenes.tolerances import DEFAULT_TOLERANCES
@@ -127,8 +128,6 @@ def make_part(mesh, *, name, source, density=DEFAULT_DENSITY, tolerances=DEFAULT
     -------
     Part
     """
-    from scenes.errors import InputError
-
     if not (np.isfinite(density) and density > 0):
         raise InputError(f"density {density!r}: expected a positive number of kg/m^3")
     com = np.asarray(mesh.center_mass, dtype=np.float64)

@@ -22,6 +22,7 @@ bin's inner footprint and above its floor; a full bin may heap above the rim) an
 attempt is re-dropped with the next sub-seed and the user is told through logging.
 """
 
+import dataclasses
 import logging
 import time
 from dataclasses import dataclass, field
@@ -33,6 +34,11 @@ from scenes.transforms import make_transform, random_rotation
 from sim.physics import Physics
 
 log = logging.getLogger(__name__)
+
+SURGE_FACTOR = 4.0  # no part may move faster than this x the settle speeds in any 20 ms of the hold window
+WAVE_LEVELS = 2  # grid levels spawned at once
+WAVE_MAX_WAIT = 0.6  # s: the longest a wave waits for the last to fall clear of the spawn level
+WAVE_CLEARANCE = 0.005  # m between the highest part's centre + one cell and a wave spawned above a full bin
 
 PALETTE = (
     (0.85, 0.55, 0.25), (0.35, 0.6, 0.85), (0.45, 0.75, 0.4), (0.85, 0.4, 0.45), (0.7, 0.55, 0.85),
@@ -70,7 +76,7 @@ class DropResult:
     attempt : int
         Index of the accepted (or last) attempt; its sub-seed is ``[recipe.seed, attempt]``.
     failures : tuple of str
-        Why each earlier attempt was rejected.
+        Why each rejected attempt was rejected (all of them when ``ok`` is False).
     wall_time : float
         Seconds spent, all attempts; not part of the ground truth.
     """
@@ -127,7 +133,7 @@ def drop(recipe, *, parts=None):
     t0 = time.perf_counter()
     failures = []
     for attempt in range(recipe.physics.max_attempts):
-        result = _attempt(recipe, parts, attempt, tuple(failures))
+        result = _attempt(recipe, parts, attempt)
         if result.ok:
             break
         reason = _failure_reason(result)
@@ -137,13 +143,7 @@ def drop(recipe, *, parts=None):
                         recipe.seed, attempt, reason, recipe.seed, attempt + 1)
         else:
             log.warning("drop of seed %d failed all %d attempts; keeping the last", recipe.seed, attempt + 1)
-    return _with(result, failures=tuple(failures[: result.attempt]), wall_time=time.perf_counter() - t0)
-
-
-def _with(result, **changes):
-    import dataclasses
-
-    return dataclasses.replace(result, **changes)
+    return dataclasses.replace(result, failures=tuple(failures), wall_time=time.perf_counter() - t0)
 
 
 def _failure_reason(r):
@@ -156,11 +156,6 @@ def _failure_reason(r):
         reasons.append(f"interpenetration {r.max_penetration * 1e3:.2f} mm")
     return ", ".join(reasons)
 
-
-SURGE_FACTOR = 4.0  # no part may move faster than this x the settle speeds in any 20 ms of the hold window
-WAVE_LEVELS = 2  # grid levels spawned at once
-WAVE_MAX_WAIT = 0.6  # s: the longest a wave waits for the last to fall clear of the spawn level
-WAVE_CLEARANCE = 0.005  # m between the highest part's centre + one cell and a wave spawned above a full bin
 
 
 def pose_speeds(T_before, T_after, dt):
@@ -230,7 +225,7 @@ def spawn_wave(recipe, radii, z, rng, *, r_max=None, levels=1):
     return poses
 
 
-def _attempt(recipe, parts, attempt, failures, trace=None):
+def _attempt(recipe, parts, attempt, trace=None):
     """One drop with sub-seed ``[recipe.seed, attempt]``; ``trace`` (a list) collects
     ``(step, parts still moving)`` at every check, for diagnostics."""
     rng = np.random.default_rng([recipe.seed, attempt])
@@ -291,7 +286,6 @@ def _attempt(recipe, parts, attempt, failures, trace=None):
     return DropResult(
         recipe=recipe, instances=instances, T_world_bin=T_world_bin, settled=settled, all_inside=inside,
         max_penetration=penetration, sim_time=steps * ph.timestep, steps=steps, attempt=attempt,
-        failures=failures,
     )
 
 

@@ -40,7 +40,7 @@ def test_drop_writes_recipe_poses_and_preview(tmp_path):
 @pytest.mark.parametrize("args, message", [
     (["drop", "--count", "0"], "argument --count: 0 is not a positive integer"),
     (["drop", "--count", "many"], "argument --count: 'many' is not an integer"),
-    (["drop", "--seed", "-3"], "argument --seed: -3 is negative"),
+    (["drop", "--seed", "-3"], "argument --seed: -3 is not a seed >= 0"),
     (["drop", "--part", "sprocket"], "--part 'sprocket': not a built-in part"),
     (["drop", "--part", "missing/part.stl"], "part.stl: not found"),
     (["drop", "--units", "inch"], "argument --units: invalid choice: 'inch'"),
@@ -70,3 +70,13 @@ def test_every_subcommand_has_help():
     for args in (["--help"], ["parts", "--help"], ["drop", "--help"]):
         code, stdout, _ = run(*args)
         assert code == 0 and "usage: binpick" in stdout
+
+
+def test_drop_that_fails_its_checks_exits_1_and_keeps_the_evidence(tmp_path):
+    recipe = tmp_path / "r.json"
+    recipe.write_text(json.dumps({"parts": [{"part": "holed_block", "count": 3}],
+                                  "physics": {"max_sim_time": 0.05, "max_attempts": 1}}))
+    code, stdout, stderr = run("drop", "--recipe", str(recipe), "--out", str(tmp_path / "o"))
+    assert code == 1
+    assert "failed its checks on every attempt: attempt 0: not settled" in stderr
+    assert json.loads((tmp_path / "o" / "poses.json").read_text())["checks"]["ok"] is False

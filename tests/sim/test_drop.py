@@ -95,3 +95,17 @@ def test_a_spawned_wave_has_no_two_parts_in_contact():
     assert np.all(np.abs(centres[:, 0]) <= lx / 2 - 0.037) and np.all(np.abs(centres[:, 1]) <= ly / 2 - 0.037)
     with pytest.raises(ValueError, match=f"a wave holds at most {n} parts, got {n + 1}"):
         spawn_wave(RECIPE, np.full(n + 1, 0.037), 0.2, np.random.default_rng(0), levels=2)
+
+
+def test_a_pile_that_cannot_settle_is_redropped_then_reported(caplog):
+    from scenes.recipe import PhysicsSettings
+
+    recipe = SceneRecipe(parts=(PartCount("holed_block", 4),), seed=0,
+                         physics=PhysicsSettings(max_sim_time=0.05, max_attempts=2))
+    with caplog.at_level("WARNING", logger="sim.drop"):
+        result = drop(recipe)
+    assert not result.ok and not result.settled
+    assert result.attempt == 1
+    assert result.failures == ("attempt 0: not settled after 0.1 s", "attempt 1: not settled after 0.1 s")
+    assert "re-dropping with sub-seed [0, 1]" in caplog.text
+    assert result.ground_truth()["checks"]["sub_seed"] == [0, 1]
