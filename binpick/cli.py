@@ -154,7 +154,11 @@ def cmd_drop(args):
         physics, _ = rebuild(result, parts)
         with physics:
             write_png(stage / "preview.png", render_preview(physics, recipe.bin))
-        atomic_write_json(stage / "poses.json", {"recipe": recipe.to_dict(), **result.ground_truth()})
+        atomic_write_json(stage / "poses.json", {
+            "recipe": recipe.to_dict(),
+            "parts": {name: part.summary() for name, part in parts.items()},
+            **result.ground_truth(),
+        })
     checks = result.ground_truth()["checks"]
     print(f"dropped {len(result.instances)} parts (seed {recipe.seed}, attempt {result.attempt}): "
           f"settled={checks['settled']} inside={checks['all_inside']} "

@@ -96,6 +96,15 @@ class Part:
         """SHA-256 of the object-frame vertices and triangles: the key of derived caches."""
         return mesh_hash(self.mesh)
 
+    def summary(self):
+        """JSON-ready description: source, mesh hash, material, size, faces, symmetry."""
+        return {
+            "name": self.name, "source": self.source, "mesh_sha256": self.mesh_hash,
+            "density_kg_m3": self.density, "mass_kg": self.mass, "volume_m3": self.volume,
+            "extents_mm": self.extents_mm.tolist(), "faces": self.face_kind_counts(),
+            "T_source_obj": self.T_source_obj.tolist(), "symmetry": self.symmetry.to_dict(),
+        }
+
     def face_kind_counts(self):
         """``{kind: count}`` of its CAD faces."""
         counts = {}

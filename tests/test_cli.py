@@ -30,6 +30,8 @@ def test_drop_writes_recipe_poses_and_preview(tmp_path):
     assert sorted(p.name for p in out.iterdir()) == ["poses.json", "preview.png", "recipe.json"]
     poses = json.loads((out / "poses.json").read_text())
     assert len(poses["instances"]) == 6 and poses["checks"]["ok"]
+    assert poses["parts"]["holed_block"]["symmetry"]["label"] == "none"
+    assert len(poses["parts"]["holed_block"]["mesh_sha256"]) == 64
     assert (out / "preview.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(tmp_path.glob(".*partial"))
     # a rerun into its own earlier output replaces it
