@@ -66,3 +66,26 @@ def test_every_listed_rotation_maps_the_part_onto_itself(rng):
 def test_continuous_rotations_are_sampled_at_the_requested_step():
     part = load_part("flanged_cylinder")
     assert len(part.symmetry.rotations(continuous_step_deg=30.0)) == 12
+
+
+@pytest.mark.parametrize("name, label", [("t_pipe", "C2"), ("flanged_cylinder", "continuous"), ("knob_plate", "C4")])
+def test_symmetry_is_found_in_any_frame(tmp_path, name, label):
+    """A user's mesh comes in its own frame: rotate and shift a built-in, write it, read it."""
+    from scenes.solids import design_mesh
+    from scenes.transforms import make_transform, random_rotation
+
+    R = random_rotation(np.random.default_rng(7))
+    mesh = design_mesh(name)
+    mesh.apply_transform(make_transform(R, [0.1, -0.2, 0.3]))
+    mesh.apply_scale(1000.0)
+    path = tmp_path / f"{name}_rotated.stl"
+    mesh.export(path)
+    part = load_part(str(path), units="mm")
+    assert part.symmetry.label == label
+    if part.symmetry.continuous:
+        np.testing.assert_allclose(np.abs(part.symmetry.continuous[0] @ (R @ [0, 0, 1])), 1.0, atol=1e-4)
+    else:
+        points, _ = trimesh.sample.sample_surface(part.mesh, 200, seed=2)
+        for Rs in part.symmetry.discrete:
+            _, dist, _ = part.mesh.nearest.on_surface(points @ Rs.T)
+            assert dist.max() < 2e-4
