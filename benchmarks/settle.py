@@ -24,6 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from scenes.decompose import hull_file  # noqa: E402
+from scenes.files import atomic_write_text  # noqa: E402
 from scenes.library import load_part  # noqa: E402
 from scenes.recipe import PartCount, SceneRecipe  # noqa: E402
 from sim.drop import drop  # noqa: E402
@@ -40,12 +41,12 @@ def machine():
                 break
     except OSError:
         pass
-    import pybullet  # noqa: F401  (version below)
+    from importlib.metadata import version
 
     return {
         "cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
-        "system": f"{platform.system()} {platform.release()}", "pybullet": "3.2.7",
-        "numpy": np.__version__,
+        "system": f"{platform.system()} {platform.release()}", "pybullet": version("pybullet"),
+        "coacd": version("coacd"), "numpy": np.__version__,
     }
 
 
@@ -95,7 +96,7 @@ def main():
             "date": time.strftime("%Y-%m-%d"), "summary": {str(k): v for k, v in summary.items()}, "runs": rows}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "settle.json").write_text(json.dumps(info, indent=2) + "\n")
+    atomic_write_text(out / "settle.json", json.dumps(info, indent=2) + "\n")
     m = info["machine"]
     lines = [
         "# Settle time", "",
@@ -114,7 +115,7 @@ def main():
             target += " : " + ("met" if s["p95_s"] <= 5.0 else "NOT met")
         lines.append(f"| {n} | {s['mean_s']:.2f} | {s['p95_s']:.2f} | {s['max_s']:.2f} | {s['mean_sim_s']:.2f} | "
                      f"{s['steps_per_s']:.0f} | {s['redrops']} | {s['failed']} | {target} |")
-    (out / "settle.md").write_text("\n".join(lines) + "\n")
+    atomic_write_text(out / "settle.md", "\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

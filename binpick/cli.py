@@ -3,7 +3,7 @@
 Conventions every subcommand keeps: ``--part NAME|FILE`` with ``--units mm|m`` for mesh
 files, ``--count N``, ``--seed S``, ``--out PATH``; exit status 0 on success, 1 when the
 job ran but failed its own checks, 2 on bad input with a one-line message (never a
-traceback for a user error).
+traceback for a user error), 3 on an internal error (one line; ``-v`` shows the traceback).
 """
 
 import argparse
@@ -16,7 +16,7 @@ from scenes.errors import InputError, MissingDependencyError
 
 log = logging.getLogger("binpick")
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 
 
 class _Parser(argparse.ArgumentParser):
@@ -105,6 +105,16 @@ def _run(argv):
     except MissingDependencyError as exc:
         print(f"binpick {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_FAILED
+    except OSError as exc:  # a file we could not read or write: name it
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"binpick {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Exception as exc:  # a bug: one line, the traceback with -v
+        if args.verbose:
+            raise
+        print(f"binpick {args.command}: internal error: {type(exc).__name__}: {exc} "
+              "(run with -v for the traceback, and please report it)".replace("\n", " "), file=sys.stderr)
+        return EXIT_INTERNAL
     except KeyboardInterrupt:
         print(f"binpick {args.command}: interrupted; nothing half-written was left in place", file=sys.stderr)
         return 130
@@ -134,13 +144,12 @@ def cmd_parts(args):
 
 
 def cmd_drop(args):
-    from scenes.files import atomic_write_json, atomic_write_text, check_output_dir, staged_output_dir
+    from scenes.files import atomic_write_json, atomic_write_text, staged_output_dir
     from scenes.library import is_mesh_path, load_part
     from scenes.recipe import PartCount, SceneRecipe
     from sim.drop import drop, rebuild
     from sim.preview import render_preview, write_png
 
-    check_output_dir(args.out, marker="poses.json")
     if args.recipe:
         recipe = SceneRecipe.load(args.recipe)
     else:
@@ -148,8 +157,8 @@ def cmd_drop(args):
         recipe = SceneRecipe(parts=(PartCount(spec, args.count, args.units, args.density),), seed=args.seed)
     parts = {pc.part: load_part(pc.part, units=pc.units, density=pc.density) for pc in recipe.parts}
     t0 = time.perf_counter()
-    result = drop(recipe, parts=parts)
-    with staged_output_dir(args.out, marker="poses.json") as stage:
+    with staged_output_dir(args.out, owned=DROP_FILES) as stage:
+        result = drop(recipe, parts=parts)
         atomic_write_text(stage / "recipe.json", recipe.to_json())
         physics, _ = rebuild(result, parts)
         with physics:
@@ -170,3 +179,6 @@ def cmd_drop(args):
               file=sys.stderr)
         return EXIT_FAILED
     return EXIT_OK
+
+
+DROP_FILES = ("recipe.json", "poses.json", "preview.png")

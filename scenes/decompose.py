@@ -5,7 +5,8 @@ interlock and a bolt could never pass through a bore. CoACD (approximate convex
 decomposition) keeps holes open. Results are cached by mesh hash and settings in
 ``scenes.files.cache_dir() / "coacd"`` as Wavefront OBJ files with one object per hull,
 which pybullet loads directly as a compound of convex hulls. The cache is always read
-back, so a first run and a cached run see the same hulls bit for bit.
+back, so a first run and a cached run see the same hulls bit for bit. Hulls are shrunk by
+pybullet's collision margin (see :class:`DecompositionSettings`).
 """
 
 import logging
@@ -13,6 +14,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import scipy.optimize
+import scipy.spatial
 
 from scenes.errors import InputError, MissingDependencyError
 from scenes.files import atomic_write_text, cache_dir
@@ -24,15 +27,19 @@ log = logging.getLogger(__name__)
 @dataclass(frozen=True)
 class DecompositionSettings:
     """CoACD settings. ``threshold`` is CoACD's concavity threshold (0.01-1, smaller =
-    finer); ``max_hulls`` caps the number of hulls; ``seed`` makes CoACD repeatable."""
+    finer); ``max_hulls`` caps the number of hulls; ``seed`` makes CoACD repeatable.
+    ``margin`` (metres) is the collision margin pybullet wraps around every convex hull
+    (``GEOM_MESH``: 1 mm); each hull is shrunk by it, so that the inflated hull's surface is
+    the part's surface and resting parts touch where their meshes touch."""
 
     threshold: float = 0.05
     max_hulls: int = 12
     seed: int = 0
+    margin: float = 0.001
 
     @property
     def key(self):
-        return f"t{self.threshold:g}-h{self.max_hulls}-s{self.seed}"
+        return f"t{self.threshold:g}-h{self.max_hulls}-s{self.seed}-m{self.margin:g}"
 
 
 def hull_file(mesh, *, settings=DecompositionSettings(), folder=None):
@@ -56,7 +63,7 @@ def hull_file(mesh, *, settings=DecompositionSettings(), folder=None):
         return path
     log.info("convex decomposition of a %d-triangle mesh with CoACD: first use, can take a minute, cached afterwards",
              len(mesh.faces))
-    hulls = _run_coacd(mesh, settings)
+    hulls = [shrink_hull(v, settings.margin) for v in _run_coacd(mesh, settings)]
     atomic_write_text(path, _hulls_to_obj(hulls))
     log.info("convex decomposition: %d hulls cached in %s", len(hulls), path)
     return path
@@ -90,6 +97,43 @@ def read_hulls(path):
     return out
 
 
+def shrink_hull(vertices, margin):
+    """Move every face of a convex hull inward by ``margin``.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float64, metres; their convex hull is the hull.
+    margin : float, metres. A hull thinner than 4 x margin is shrunk by a quarter of its
+        inscribed radius instead, so it never vanishes.
+
+    Returns
+    -------
+    vertices : (V', 3) float64, triangles : (F, 3) int64 of the shrunk hull.
+    """
+    hull = scipy.spatial.ConvexHull(vertices)
+    A, b = hull.equations[:, :3], hull.equations[:, 3]  # A x + b <= 0 inside, |A| = 1
+    # Chebyshev centre: the deepest interior point and its distance to the faces
+    res = scipy.optimize.linprog(
+        c=[0, 0, 0, -1], A_ub=np.c_[A, np.ones(len(A))], b_ub=-b, bounds=[(None, None)] * 3 + [(0, None)],
+    )
+    centre, radius = res.x[:3], res.x[3]
+    offset = min(margin, 0.25 * radius)
+    if offset <= 0:
+        return np.asarray(vertices, dtype=np.float64), hull.simplices.astype(np.int64)
+    shrunk = scipy.spatial.HalfspaceIntersection(np.c_[A, b + offset], centre).intersections
+    inner = scipy.spatial.ConvexHull(shrunk)
+    used = np.unique(inner.simplices)
+    remap = np.full(len(shrunk), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    tris = remap[inner.simplices]
+    # outward winding: each triangle's normal points away from the centre
+    v = shrunk[used]
+    n = np.cross(v[tris[:, 1]] - v[tris[:, 0]], v[tris[:, 2]] - v[tris[:, 0]])
+    flip = np.einsum("ij,ij->i", n, v[tris[:, 0]] - centre) < 0
+    tris[flip] = tris[flip][:, ::-1]
+    return v, tris
+
+
 def _run_coacd(mesh, settings):
     try:
         import coacd
@@ -101,7 +145,7 @@ def _run_coacd(mesh, settings):
                             seed=settings.seed)
     if not hulls:
         raise InputError("convex decomposition: CoACD returned no hulls; expected a closed solid")
-    return [(np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64)) for v, f in hulls]
+    return [np.asarray(v, dtype=np.float64) for v, _ in hulls]
 
 
 def _hulls_to_obj(hulls):

@@ -48,7 +48,8 @@ class Face:
         A point on the axis of a cylinder or cone, the centre of a sphere, the area
         centroid otherwise. Metres, object frame.
     radius : float
-        Cylinder or sphere radius in metres (negative for a concave sphere); 0 otherwise.
+        Metres: cylinder radius, sphere radius (negative for a concave sphere), a cone's
+        mean distance from its axis; 0 otherwise.
     """
 
     id: int
@@ -84,35 +85,54 @@ def segment_faces(mesh, *, tolerances=DEFAULT_TOLERANCES):
     n_tri = len(mesh.faces)
     pairs = np.asarray(mesh.face_adjacency, dtype=np.int64)
     angles = np.asarray(mesh.face_adjacency_angles, dtype=np.float64)
-    smooth = pairs[angles < np.deg2rad(tolerances.sharp_angle_deg)]
+    areas = np.asarray(mesh.area_faces, dtype=np.float64)
+    # zero-area slivers (common in CAD exports) have no normal: they join a neighbour's face
+    sliver = areas <= 1e-12 * max(float(areas.max()), 1e-300)
+    proper = ~sliver[pairs[:, 0]] & ~sliver[pairs[:, 1]]
+    smooth = pairs[proper & (angles < np.deg2rad(tolerances.sharp_angle_deg))]
     graph = scipy.sparse.coo_matrix(
         (np.ones(len(smooth)), (smooth[:, 0], smooth[:, 1])), shape=(n_tri, n_tri)
     )
     _, labels = scipy.sparse.csgraph.connected_components(graph, directed=False)
+    for _ in range(int(sliver.sum())):  # hand each sliver the label of a proper neighbour
+        pending = np.flatnonzero(sliver)
+        if len(pending) == 0:
+            break
+        for t in pending:
+            rows = pairs[(pairs[:, 0] == t) | (pairs[:, 1] == t)]
+            others = [int(o) for o in rows.ravel() if o != t and not sliver[o]]
+            if others:
+                labels[t] = labels[max(others, key=lambda o: (areas[o], -o))]
+                sliver[t] = False
     # renumber by first appearance so ids do not depend on the graph library's order
     _, first = np.unique(labels, return_index=True)
     order = np.argsort(first)
-    remap = np.empty(len(order), dtype=np.int32)
-    remap[order] = np.arange(len(order), dtype=np.int32)
+    remap = np.empty(labels.max() + 1, dtype=np.int32)
+    remap[np.unique(labels)[order]] = np.arange(len(order), dtype=np.int32)
     face_ids = remap[labels]
 
     normals = np.asarray(mesh.face_normals, dtype=np.float64)
     centroids = np.asarray(mesh.triangles_center, dtype=np.float64)
-    areas = np.asarray(mesh.area_faces, dtype=np.float64)
+    proper = areas > 0
     faces = tuple(
-        _classify(i, normals[face_ids == i], centroids[face_ids == i], areas[face_ids == i], tolerances)
+        _classify(i, normals[(face_ids == i) & proper], centroids[(face_ids == i) & proper],
+                  areas[(face_ids == i) & proper], tolerances, triangles=int(np.sum(face_ids == i)))
         for i in range(len(order))
     )
     return face_ids, faces
 
 
-def _classify(face_id, n, c, w, tol):
-    """Fit a kind to one face from its triangle normals ``n``, centroids ``c``, areas ``w``."""
+def _classify(face_id, n, c, w, tol, *, triangles):
+    """Fit a kind to one face from its (non-degenerate) triangle normals ``n``, centroids
+    ``c`` and areas ``w``; ``triangles`` counts all of its triangles."""
     area = float(w.sum())
+    if not area > 0:  # only degenerate triangles: nothing to fit
+        return Face(id=face_id, kind="freeform", area=0.0, triangles=triangles, direction=(0.0, 0.0, 0.0),
+                    point=(0.0, 0.0, 0.0), radius=0.0)
     wn = w / area
     centroid = tuple(float(v) for v in wn @ c)
     mean_n = wn @ n
-    base = dict(id=face_id, area=area, triangles=len(w))
+    base = dict(id=face_id, area=area, triangles=triangles)
     if np.linalg.norm(mean_n) > 1e-12:
         u = mean_n / np.linalg.norm(mean_n)
         if np.min(n @ u) >= np.cos(np.deg2rad(tol.planar_angle_deg)):

@@ -45,54 +45,85 @@ def _umask():
     return mask
 
 
-def check_output_dir(out, *, marker):
-    """Refuse an output folder that would overwrite something not ours; returns ``Path(out)``.
+def check_output_dir(out, *, owned):
+    """Refuse an output folder whose contents are not ours; returns its resolved path.
 
-    Call it before long work so a bad ``--out`` fails at once.
+    Parameters
+    ----------
+    out : path-like
+        May not exist, may be empty, or may hold only files named in ``owned`` (an earlier
+        output of the same command, which will be replaced). Anything else is refused so
+        that no user file is lost; so is the current folder or one that holds it.
+    owned : collection of str
+        The file names the command writes.
+
+    Returns
+    -------
+    Path, absolute, symbolic links resolved.
     """
-    out = Path(out)
+    shown = out
+    out = Path(out).resolve()
+    cwd = Path.cwd().resolve()
+    if out == cwd or out in cwd.parents:
+        raise InputError(f"--out {shown}: is the current folder or holds it; expected a folder of its own")
     if out.exists():
         if not out.is_dir():
-            raise InputError(f"--out {out}: exists and is not a folder; expected a new or earlier output folder")
-        if any(out.iterdir()) and not (out / marker).exists():
+            raise InputError(f"--out {shown}: exists and is not a folder; expected a new or earlier output folder")
+        foreign = sorted(p.name for p in out.iterdir() if p.name not in owned)
+        if foreign:
+            more = f" and {len(foreign) - 1} more" if len(foreign) > 1 else ""
             raise InputError(
-                f"--out {out}: folder is not empty and holds no {marker}; "
+                f"--out {shown}: holds {foreign[0]!r}{more}, not written by binpick; "
                 "expected a new, empty or earlier binpick output folder"
             )
     return out
 
 
 @contextlib.contextmanager
-def staged_output_dir(out, *, marker):
+def staged_output_dir(out, *, owned):
     """Build an output folder under a temporary name and move it into place on success.
+
+    Enter it before long work: a folder that cannot be written fails at once.
 
     Parameters
     ----------
     out : path-like
-        Final folder. It may not exist, may be empty, or may be an earlier output of the
-        same kind (it holds ``marker``); anything else is refused so no user file is lost.
-    marker : str
-        A file name every output of this kind contains.
+        Final folder, checked with :func:`check_output_dir`.
+    owned : collection of str
+        The file names the command writes.
 
     Yields
     ------
     stage : Path
         The folder to write into. On an exception it is removed and ``out`` is untouched.
     """
-    out = check_output_dir(out, marker=marker)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
-    os.chmod(stage, 0o777 & ~_umask())
+    shown = out
+    out = check_output_dir(out, owned=owned)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
+        os.chmod(stage, 0o777 & ~_umask())
+    except OSError as exc:
+        raise InputError(f"--out {shown}: cannot create a folder there ({exc.strerror or exc}); "
+                         "expected a writable location") from exc
     try:
         yield stage
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise
-    old = None
-    if out.exists():
-        old = out.parent / f".{out.name}.old-{os.getpid()}"
-        os.replace(out, old)
-    os.replace(stage, out)
+    old = out.parent / f".{out.name}.old-{os.getpid()}" if out.exists() else None
+    try:
+        if old is not None:
+            os.replace(out, old)
+        try:
+            os.replace(stage, out)
+        except OSError:
+            if old is not None:
+                os.replace(old, out)  # put the earlier output back
+            raise
+    except OSError as exc:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise InputError(f"--out {shown}: cannot write there ({exc.strerror or exc}); expected a writable folder") from exc
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
 

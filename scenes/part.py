@@ -70,16 +70,9 @@ class Part:
         Returns
         -------
         moments : (3,) float64, ascending, kg m^2.
-        T_obj_principal : (4, 4) float64, principal axes as the columns of its rotation
-            (right-handed; each axis' largest component positive where that is free).
+        T_obj_principal : (4, 4) float64, see :func:`principal_axes`.
         """
-        moments, axes = np.linalg.eigh(self.inertia)
-        for i in range(3):
-            if axes[np.argmax(np.abs(axes[:, i])), i] < 0:
-                axes[:, i] = -axes[:, i]
-        if np.linalg.det(axes) < 0:
-            axes[:, 2] = -axes[:, 2]
-        return moments, make_transform(axes, np.zeros(3))
+        return principal_axes(self.inertia)
 
     @property
     def extents_mm(self):
@@ -111,6 +104,49 @@ class Part:
         for f in self.faces:
             counts[f.kind] = counts.get(f.kind, 0) + 1
         return counts
+
+
+DEGENERATE_MOMENTS = 1e-6  # relative difference under which two principal moments count as equal
+
+
+def principal_axes(inertia):
+    """Principal moments and a canonical choice of principal axes.
+
+    Parameters
+    ----------
+    inertia : (3, 3) array_like, symmetric.
+
+    Returns
+    -------
+    moments : (3,) float64, ascending.
+    T_obj_principal : (4, 4) float64; its rotation's columns are the axes, right-handed,
+        each with its largest component positive. Where two moments are equal (a body of
+        revolution, a square plate) any axes in their plane are principal; the eigen solver
+        would pick them by rounding noise, so they are fixed from the object-frame axes
+        instead, and the body frame (and so the simulation) does not depend on the last bits
+        of the linear algebra library.
+    """
+    moments, axes = np.linalg.eigh(np.asarray(inertia, dtype=np.float64))
+    scale = max(abs(moments[-1]), 1e-300)
+    equal = [abs(moments[i + 1] - moments[i]) <= DEGENERATE_MOMENTS * scale for i in range(2)]
+    if all(equal):
+        axes = np.eye(3)
+    elif any(equal):
+        unique = 2 if equal[0] else 0
+        a = axes[:, unique]
+        e = np.eye(3)[np.argmin(np.abs(a))]  # the object axis least aligned with the unique one
+        b = e - (e @ a) * a
+        b /= np.linalg.norm(b)
+        pair = [b, np.cross(a, b)]
+        axes = np.empty((3, 3))
+        axes[:, unique] = a
+        axes[:, [i for i in range(3) if i != unique]] = np.stack(pair, axis=1)
+    for i in range(3):
+        if axes[np.argmax(np.abs(axes[:, i])), i] < 0:
+            axes[:, i] = -axes[:, i]
+    if np.linalg.det(axes) < 0:
+        axes[:, 2] = -axes[:, 2]
+    return moments, make_transform(axes, np.zeros(3))
 
 
 def mesh_hash(mesh):

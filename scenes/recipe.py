@@ -8,6 +8,8 @@ and out-of-range values with an :class:`~scenes.errors.InputError` naming the fi
 import dataclasses
 import json
 import math
+
+import numpy as np
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -19,6 +21,53 @@ RECIPE_VERSION = 1
 RECIPES_DIR = Path(__file__).parent / "recipes"
 
 
+def _typed(value, kind, name):
+    if isinstance(value, np.generic):
+        value = value.item()
+    if kind is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise InputError(f"{name}: {value!r}; expected a finite number")
+        return float(value)
+    if kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise InputError(f"{name}: {value!r}; expected an integer")
+        return value
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise InputError(f"{name}: {value!r}; expected true or false")
+        return value
+    if kind is str:
+        if not isinstance(value, str):
+            raise InputError(f"{name}: {value!r}; expected a string")
+        return value
+    raise TypeError(kind)
+
+
+def _coerced(cls, values, name):
+    """``values`` converted to the types of ``cls``'s defaults (numpy scalars, lists, ints
+    for floats), refusing what does not convert, with the field named."""
+    out = {}
+    for f in dataclasses.fields(cls):
+        value, default = values[f.name], f.default
+        if isinstance(default, tuple):
+            if isinstance(value, np.ndarray):
+                value = value.tolist()
+            if not isinstance(value, (list, tuple)) or len(value) != len(default):
+                raise InputError(f"{name}.{f.name}: {value!r}; expected a list of {len(default)} numbers")
+            out[f.name] = tuple(_typed(v, float, f"{name}.{f.name}") for v in value)
+        else:
+            out[f.name] = _typed(value, type(default), f"{name}.{f.name}")
+    return out
+
+
+def _coerce_fields(obj, name):
+    """Coerce a frozen dataclass's own fields in place (from ``__post_init__``), so that what a
+    caller built in Python writes JSON that reads back equal."""
+    values = {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
+    for key, value in _coerced(type(obj), values, name).items():
+        object.__setattr__(obj, key, value)
+
+
 @dataclass(frozen=True)
 class PartCount:
     """``count`` instances of one part: a built-in name or a mesh path with its ``units``,
@@ -28,6 +77,9 @@ class PartCount:
     count: int = 10
     units: str = "mm"
     density: float = DEFAULT_DENSITY
+
+    def __post_init__(self):
+        _coerce_fields(self, "recipe.part")
 
 
 @dataclass(frozen=True)
@@ -44,6 +96,9 @@ class BinSpec:
 
     inner_size: tuple = (0.30, 0.20, 0.15)
     wall_thickness: float = 0.01
+
+    def __post_init__(self):
+        _coerce_fields(self, "recipe.bin")
 
 
 @dataclass(frozen=True)
@@ -62,8 +117,8 @@ class PhysicsSettings:
         Bullet's exact friction cone instead of its pyramid approximation; the cone
         leaves piles creeping longer (measured in ``benchmarks/settle.py``).
     contact_breaking_threshold : float
-        Metres; Bullet keeps contact points this far apart. Its default (0.02 m) is most of
-        a part's size here and keeps piles jittering.
+        Metres; Bullet keeps a contact point until its bodies are this far apart and starts
+        one as close. Bullet's default; at 2 mm a single-hull part fell into the floor.
     linear_damping, angular_damping : float
     settle_linear_speed : float
         m/s; settled when every part moves slower than this ...
@@ -76,7 +131,7 @@ class PhysicsSettings:
     max_penetration : float
         Metres; deepest allowed interpenetration after settling.
     max_attempts : int
-        Re-drops with the next sub-seed before giving up.
+        Attempts in all (the first drop and its re-drops with the next sub-seeds).
     """
 
     timestep: float = 1.0 / 240.0
@@ -86,7 +141,7 @@ class PhysicsSettings:
     spinning_friction: float = 0.001
     restitution: float = 0.0
     cone_friction: bool = False
-    contact_breaking_threshold: float = 0.002
+    contact_breaking_threshold: float = 0.02
     linear_damping: float = 0.04
     angular_damping: float = 0.04
     settle_linear_speed: float = 0.005
@@ -95,6 +150,9 @@ class PhysicsSettings:
     max_sim_time: float = 10.0
     max_penetration: float = 0.001
     max_attempts: int = 5
+
+    def __post_init__(self):
+        _coerce_fields(self, "recipe.physics")
 
 
 @dataclass(frozen=True)
@@ -107,6 +165,12 @@ class SceneRecipe:
     physics: PhysicsSettings = field(default_factory=PhysicsSettings)
 
     def __post_init__(self):
+        if isinstance(self.parts, PartCount):
+            object.__setattr__(self, "parts", (self.parts,))
+        if not isinstance(self.parts, (list, tuple)):
+            raise InputError(f"recipe.parts: {self.parts!r}; expected a sequence of PartCount")
+        object.__setattr__(self, "parts", tuple(self.parts))
+        object.__setattr__(self, "seed", _typed(self.seed, int, "recipe.seed"))
         _check_recipe(self)
 
     @property
@@ -150,6 +214,8 @@ class SceneRecipe:
             d = json.loads(text)
         except json.JSONDecodeError as exc:
             raise InputError(f"{name}: not valid JSON ({exc.msg} at line {exc.lineno}); expected a recipe object") from exc
+        except RecursionError as exc:
+            raise InputError(f"{name}: nested too deeply to be a recipe; expected a recipe object") from exc
         return cls.from_dict(d, name=name)
 
     @classmethod
@@ -163,7 +229,20 @@ class SceneRecipe:
             raise InputError(
                 f"--recipe {spec}: not found; expected a recipe JSON file or one of {', '.join(builtin_recipes())}"
             )
-        return cls.from_json(path.read_text(encoding="utf-8"), name=f"recipe {path}")
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InputError(f"--recipe {spec}: cannot be read as UTF-8 text ({exc}); expected a JSON file") from exc
+        recipe = cls.from_json(text, name=f"recipe {path}")
+        # mesh paths in a recipe are relative to the recipe's folder; keep them absolute
+        from scenes.library import is_mesh_path
+
+        parts = tuple(
+            dataclasses.replace(pc, part=str((path.parent / pc.part).resolve()))
+            if is_mesh_path(pc.part) and not Path(pc.part).is_absolute() else pc
+            for pc in recipe.parts
+        )
+        return recipe.replace(parts=parts)
 
 
 def builtin_recipes():
@@ -178,42 +257,39 @@ def _no_unknown_keys(d, cls, name):
         raise InputError(f"{name}: unknown key {unknown[0]!r}; expected keys among {', '.join(sorted(known))}")
 
 
-def _typed(value, kind, name):
-    if kind is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise InputError(f"{name}: {value!r}; expected a finite number")
-        return float(value)
-    if kind is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise InputError(f"{name}: {value!r}; expected an integer")
-        return value
-    if kind is bool:
-        if not isinstance(value, bool):
-            raise InputError(f"{name}: {value!r}; expected true or false")
-        return value
-    if kind is str:
-        if not isinstance(value, str):
-            raise InputError(f"{name}: {value!r}; expected a string")
-        return value
-    raise TypeError(kind)
-
-
 def _build(cls, d, name):
     if not isinstance(d, dict):
         raise InputError(f"{name}: expected a JSON object, got {type(d).__name__}")
     _no_unknown_keys(d, cls, name)
-    defaults = cls()
-    kwargs = {}
-    for f in dataclasses.fields(cls):
-        value = d.get(f.name, getattr(defaults, f.name))
-        default = getattr(defaults, f.name)
-        if isinstance(default, tuple):
-            if not isinstance(value, (list, tuple)) or len(value) != len(default):
-                raise InputError(f"{name}.{f.name}: {value!r}; expected a list of {len(default)} numbers")
-            kwargs[f.name] = tuple(_typed(v, float, f"{name}.{f.name}") for v in value)
-        else:
-            kwargs[f.name] = _typed(value, type(default), f"{name}.{f.name}")
-    return cls(**kwargs)
+    values = {f.name: d.get(f.name, f.default) for f in dataclasses.fields(cls)}
+    return cls(**_coerced(cls, values, name))
+
+
+PHYSICS_RANGES = {  # field: (lowest, highest, unit)
+    "timestep": (1e-4, 0.02, "s"),
+    "solver_iterations": (1, 1000, ""),
+    "friction": (0.0, 5.0, ""),
+    "rolling_friction": (0.0, 1.0, ""),
+    "spinning_friction": (0.0, 1.0, ""),
+    "restitution": (0.0, 1.0, ""),
+    "contact_breaking_threshold": (1e-4, 0.1, "m"),
+    "linear_damping": (0.0, 1.0, ""),
+    "angular_damping": (0.0, 1.0, ""),
+    "settle_linear_speed": (1e-5, 1.0, "m/s"),
+    "settle_angular_speed": (1e-4, 10.0, "rad/s"),
+    "settle_hold_time": (0.01, 10.0, "s"),
+    "max_sim_time": (0.01, 120.0, "s"),
+    "max_penetration": (1e-5, 0.05, "m"),
+    "max_attempts": (1, 50, ""),
+}
+MAX_PARTS = 500
+SEED_MAX = 2**63 - 1
+
+
+def _in_range(value, lo, hi, name, unit=""):
+    if not lo <= value <= hi:
+        unit = f" {unit}" if unit else ""
+        raise InputError(f"{name}: {value!r}; expected {lo:g} to {hi:g}{unit}")
 
 
 def _check_recipe(r):
@@ -228,19 +304,12 @@ def _check_recipe(r):
             raise InputError(f"recipe.parts[{i}].count: {pc.count}; expected a positive integer")
         if pc.units not in ("mm", "m"):
             raise InputError(f"recipe.parts[{i}].units: {pc.units!r}; expected 'mm' or 'm'")
-        if not 100.0 <= pc.density <= 25000.0:
-            raise InputError(f"recipe.parts[{i}].density: {pc.density!r}; expected 100-25000 kg/m^3")
-    if r.instance_count > 500:
-        raise InputError(f"recipe: {r.instance_count} parts; expected at most 500")
-    if any(not s > 0 for s in r.bin.inner_size) or not r.bin.wall_thickness > 0:
-        raise InputError(f"recipe.bin: {r.bin}; expected positive sizes")
-    ph = r.physics
-    for name in ("timestep", "contact_breaking_threshold", "settle_linear_speed", "settle_angular_speed", "max_sim_time", "max_penetration"):
-        if not getattr(ph, name) > 0:
-            raise InputError(f"recipe.physics.{name}: {getattr(ph, name)!r}; expected a positive number")
-    if ph.timestep > 0.02:
-        raise InputError(f"recipe.physics.timestep: {ph.timestep!r}; expected at most 0.02 s")
-    if ph.max_attempts < 1 or ph.solver_iterations < 1:
-        raise InputError("recipe.physics: max_attempts and solver_iterations must be >= 1")
-    if r.seed < 0:
-        raise InputError(f"recipe.seed: {r.seed}; expected a non-negative integer")
+        _in_range(pc.density, 100.0, 25000.0, f"recipe.parts[{i}].density", "kg/m^3")
+    if r.instance_count > MAX_PARTS:
+        raise InputError(f"recipe (or --count): {r.instance_count} parts; expected at most {MAX_PARTS}")
+    for k, size in enumerate(r.bin.inner_size):
+        _in_range(size, 0.01, 2.0, f"recipe.bin.inner_size[{k}]", "m")
+    _in_range(r.bin.wall_thickness, 0.001, 0.5, "recipe.bin.wall_thickness", "m")
+    for name, (lo, hi, unit) in PHYSICS_RANGES.items():
+        _in_range(getattr(r.physics, name), lo, hi, f"recipe.physics.{name}", unit)
+    _in_range(r.seed, 0, SEED_MAX, "recipe.seed")

@@ -29,12 +29,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from scenes.errors import InputError
 from scenes.library import load_part
 from scenes.transforms import make_transform, random_rotation
 from sim.physics import Physics
 
 log = logging.getLogger(__name__)
 
+MAX_FILL = 0.4  # parts' own volume over the bin's: a random pile heaps over the rim beyond (60 holed blocks: 0.28)
 SURGE_FACTOR = 4.0  # no part may move faster than this x the settle speeds in any 20 ms of the hold window
 WAVE_LEVELS = 2  # grid levels spawned at once
 WAVE_MAX_WAIT = 0.6  # s: the longest a wave waits for the last to fall clear of the spawn level
@@ -75,6 +77,9 @@ class DropResult:
     steps : int
     attempt : int
         Index of the accepted (or last) attempt; its sub-seed is ``[recipe.seed, attempt]``.
+    spawned : int
+        Parts that entered the world; fewer than the recipe's when ``max_sim_time`` ran out
+        while parts were still arriving.
     failures : tuple of str
         Why each rejected attempt was rejected (all of them when ``ok`` is False).
     wall_time : float
@@ -90,12 +95,14 @@ class DropResult:
     sim_time: float
     steps: int
     attempt: int
+    spawned: int = -1
     failures: tuple = ()
     wall_time: float = field(default=0.0, compare=False)
 
     @property
     def ok(self):
-        return self.settled and self.all_inside and self.max_penetration <= self.recipe.physics.max_penetration
+        return (self.settled and self.all_inside and self.spawned == self.recipe.instance_count
+                and self.max_penetration <= self.recipe.physics.max_penetration)
 
     def ground_truth(self):
         """JSON-ready ground truth, identical bit for bit for the same recipe."""
@@ -105,7 +112,7 @@ class DropResult:
             "checks": {
                 "ok": self.ok, "settled": self.settled, "all_inside": self.all_inside,
                 "max_penetration_m": self.max_penetration, "sim_time_s": self.sim_time, "steps": self.steps,
-                "attempt": self.attempt, "sub_seed": [self.recipe.seed, self.attempt],
+                "attempt": self.attempt, "sub_seed": [self.recipe.seed, self.attempt], "spawned": self.spawned,
                 "failures": list(self.failures),
             },
         }
@@ -125,11 +132,17 @@ def drop(recipe, *, parts=None):
     DropResult
         ``ok`` is False only if every one of ``max_attempts`` attempts failed; it then
         holds the last attempt.
+
+    Raises
+    ------
+    InputError
+        When the parts' volume exceeds 40% of the bin's: such a pile cannot settle inside.
     """
     parts = dict(parts or {})
     for pc in recipe.parts:
         if pc.part not in parts:
             parts[pc.part] = load_part(pc.part, units=pc.units, density=pc.density)
+    check_capacity(recipe, parts)
     t0 = time.perf_counter()
     failures = []
     for attempt in range(recipe.physics.max_attempts):
@@ -146,8 +159,21 @@ def drop(recipe, *, parts=None):
     return dataclasses.replace(result, failures=tuple(failures), wall_time=time.perf_counter() - t0)
 
 
+def check_capacity(recipe, parts):
+    """Refuse a recipe whose parts cannot fit in its bin (:class:`InputError`)."""
+    lx, ly, h = recipe.bin.inner_size
+    volume = sum(parts[pc.part].volume * pc.count for pc in recipe.parts)
+    if volume > MAX_FILL * lx * ly * h:
+        raise InputError(
+            f"--count/recipe: {recipe.instance_count} parts of {volume * 1e3:.2f} L do not fit a "
+            f"{lx * ly * h * 1e3:.1f} L bin; expected parts of at most {MAX_FILL:.0%} of its volume"
+        )
+
+
 def _failure_reason(r):
     reasons = []
+    if r.spawned < r.recipe.instance_count:
+        reasons.append(f"only {r.spawned} of {r.recipe.instance_count} parts arrived in {r.sim_time:.1f} s")
     if not r.settled:
         reasons.append(f"not settled after {r.sim_time:.1f} s")
     if not r.all_inside:
@@ -286,6 +312,7 @@ def _attempt(recipe, parts, attempt, trace=None):
     return DropResult(
         recipe=recipe, instances=instances, T_world_bin=T_world_bin, settled=settled, all_inside=inside,
         max_penetration=penetration, sim_time=steps * ph.timestep, steps=steps, attempt=attempt,
+        spawned=len(bodies),
     )
 
 

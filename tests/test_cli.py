@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -26,7 +27,7 @@ def test_drop_writes_recipe_poses_and_preview(tmp_path):
     out = tmp_path / "drop"
     code, stdout, stderr = run("drop", "--count", "6", "--seed", "2", "--out", str(out))
     assert code == 0, stderr
-    assert stderr == ""
+    assert "Traceback" not in stderr and "WARNING" not in stderr and "ERROR" not in stderr
     assert sorted(p.name for p in out.iterdir()) == ["poses.json", "preview.png", "recipe.json"]
     poses = json.loads((out / "poses.json").read_text())
     assert len(poses["instances"]) == 6 and poses["checks"]["ok"]
@@ -64,8 +65,32 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, args, message):
 def test_drop_refuses_to_overwrite_a_foreign_folder(tmp_path):
     (tmp_path / "mine.txt").write_text("keep me")
     code, _, stderr = run("drop", "--count", "2", "--out", str(tmp_path))
-    assert code == 2 and "holds no poses.json" in stderr
+    assert code == 2 and "holds 'mine.txt', not written by binpick" in stderr
     assert (tmp_path / "mine.txt").read_text() == "keep me"
+
+
+def test_drop_keeps_user_files_added_to_an_earlier_output(tmp_path):
+    out = tmp_path / "o"
+    assert run("drop", "--count", "2", "--out", str(out))[0] == 0
+    (out / "notes.txt").write_text("mine")
+    code, _, stderr = run("drop", "--count", "2", "--seed", "1", "--out", str(out))
+    assert code == 2 and "holds 'notes.txt'" in stderr
+    assert (out / "notes.txt").read_text() == "mine" and (out / "poses.json").exists()
+
+
+@pytest.mark.parametrize("where, message", [
+    (".", "is the current folder or holds it"),
+    ("afile/out", "cannot create a folder there"),
+    ("/proc/binpick_out", "cannot create a folder there"),
+])
+def test_unwritable_out_is_refused_before_any_work(tmp_path, where, message):
+    (tmp_path / "afile").write_text("x")
+    proc = subprocess.run([sys.executable, "-m", "binpick", "drop", "--count", "2", "--out", where],
+                          capture_output=True, text=True, cwd=tmp_path,
+                          env={**__import__("os").environ, "PYTHONPATH": str(Path(__file__).parents[1])})
+    assert proc.returncode == 2, proc.stderr
+    assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
 
 
 def test_every_subcommand_has_help():

@@ -6,12 +6,22 @@ import scipy.spatial
 from scenes import decompose
 
 
-def inside_any_hull(point, hulls):
+MARGIN = decompose.DecompositionSettings().margin
+
+
+def inside_any_hull(point, hulls, inflate=MARGIN):
+    """Whether ``point`` is inside a hull once pybullet has wrapped it in its margin."""
     for v, _ in hulls:
         eq = scipy.spatial.ConvexHull(v).equations
-        if np.all(eq[:, :3] @ point + eq[:, 3] <= 1e-9):
+        if np.all(eq[:, :3] @ point + eq[:, 3] - inflate <= 1e-9):
             return True
     return False
+
+
+def inflated_volume(v, inflate=MARGIN):
+    eq = scipy.spatial.ConvexHull(v).equations
+    inner = scipy.spatial.HalfspaceIntersection(np.c_[eq[:, :3], eq[:, 3] - inflate], v.mean(axis=0))
+    return scipy.spatial.ConvexHull(inner.intersections).volume
 
 
 def test_decomposition_is_cached_and_read_back(tmp_path, holed_block, monkeypatch):
@@ -35,5 +45,16 @@ def test_holed_block_keeps_its_hole_open(holed_block):
     solid_point = np.array([-0.025, 0.0, 0.012]) + to_obj
     assert not inside_any_hull(hole_centre, hulls)
     assert inside_any_hull(solid_point, hulls)
-    total = sum(scipy.spatial.ConvexHull(v).volume for v, _ in hulls)
+    total = sum(inflated_volume(v) for v, _ in hulls)  # planes moved out; corners not rounded
     assert holed_block.volume * 0.98 < total < holed_block.volume * 1.15
+
+
+def test_hulls_are_shrunk_by_the_collision_margin():
+    cube = np.array([[x, y, z] for x in (-0.005, 0.005) for y in (-0.005, 0.005) for z in (-0.005, 0.005)])
+    v, tris = decompose.shrink_hull(cube, 0.001)
+    np.testing.assert_allclose(np.sort(np.abs(v), axis=0), np.full((8, 3), 0.004), atol=1e-12)
+    assert len(tris) == 12
+    # a slab thinner than 4 margins loses only a quarter of its half-thickness
+    slab = cube * [1, 1, 0.2]
+    v, _ = decompose.shrink_hull(slab, 0.001)
+    np.testing.assert_allclose(np.abs(v[:, 2]), 0.00075, atol=1e-12)

@@ -94,3 +94,17 @@ def test_missing_and_unknown_files(tmp_path):
         read_mesh(path)
     with pytest.raises(InputError, match=r"--units 'inch': expected one of mm, m"):
         read_mesh(path, units="inch")
+
+
+def test_zero_area_slivers_join_a_neighbouring_face(tmp_path):
+    """A closed box whose top edge at x = -20 is split by a collinear, zero-area triangle."""
+    path = tmp_path / "sliver.obj"
+    path.write_text(
+        "v -20 -15 -10\nv -20 -15 10\nv -20 15 -10\nv -20 15 10\nv 20 -15 -10\nv 20 -15 10\n"
+        "v 20 15 -10\nv 20 15 10\nv -20 0 10\n"
+        "f 2 9 1\nf 5 2 1\nf 1 4 3\nf 3 5 1\nf 2 8 4\nf 6 2 5\nf 6 8 2\nf 4 8 3\nf 7 5 3\n"
+        "f 3 8 7\nf 7 6 5\nf 8 6 7\nf 9 4 1\nf 2 4 9\n"
+    )
+    part = load_part(str(path))
+    assert part.face_kind_counts() == {"plane": 6}
+    assert part.face_ids.shape == (14,)

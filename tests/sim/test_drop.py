@@ -39,8 +39,11 @@ def test_settled_parts_rest_on_something(result):
     for inst in result.instances:
         v = load_part(inst.part).mesh.vertices @ inst.T_world_obj[:3, :3].T + inst.T_world_obj[:3, 3]
         lows.append(v[:, 2].min())
-    assert min(lows) > -1e-3  # nothing sank through the floor
-    assert np.sum(np.asarray(lows) < 2e-3) >= 3  # several lie on the floor
+    # hulls are shrunk by pybullet's 1 mm margin, so faces rest on the floor itself; an edge
+    # or corner on the floor sinks by up to (sqrt(2) - 1) or (sqrt(3) - 1) mm, since the
+    # margin rounds the shrunk hull's corners
+    assert min(lows) > -(np.sqrt(3) - 1) * 1e-3 - 1e-4
+    assert np.sum(np.abs(np.asarray(lows)) < 3e-4) >= 3  # several lie on it, not above it
 
 
 def test_same_recipe_same_bits_in_process(result):
@@ -109,3 +112,26 @@ def test_a_pile_that_cannot_settle_is_redropped_then_reported(caplog):
     assert result.failures == ("attempt 0: not settled after 0.1 s", "attempt 1: not settled after 0.1 s")
     assert "re-dropping with sub-seed [0, 1]" in caplog.text
     assert result.ground_truth()["checks"]["sub_seed"] == [0, 1]
+
+
+def test_single_hull_user_parts_settle_on_the_floor(tmp_path):
+    """A plain box is one convex hull: it must neither sink nor hover."""
+    import trimesh
+
+    path = tmp_path / "box.stl"
+    trimesh.creation.box((40.0, 30.0, 20.0)).export(path)
+    recipe = SceneRecipe(parts=(PartCount(str(path), 6),), seed=1)
+    result = drop(recipe)
+    assert result.ok, result.failures
+    from scenes.library import load_part
+
+    mesh = load_part(str(path)).mesh
+    lows = [(mesh.vertices @ i.T_world_obj[:3, :3].T + i.T_world_obj[:3, 3])[:, 2].min() for i in result.instances]
+    assert min(lows) > -(np.sqrt(3) - 1) * 1e-3 - 1e-4 and np.sum(np.abs(lows) < 3e-4) >= 2
+
+
+def test_an_overfull_recipe_is_refused():
+    from scenes.errors import InputError
+
+    with pytest.raises(InputError, match=r"--count/recipe: 200 parts of 8.38 L do not fit a 9.0 L bin"):
+        drop(SceneRecipe(parts=(PartCount("holed_block", 200),)))
