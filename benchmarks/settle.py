@@ -76,6 +76,7 @@ def summarise(rows, counts):
         out[n] = {
             "mean_s": float(wall.mean()), "max_s": float(wall.max()), "p95_s": float(np.percentile(wall, 95)),
             "mean_sim_s": float(np.mean([x["sim_s"] for x in r])),
+            "p95_sim_s": float(np.percentile([x["sim_s"] for x in r], 95)),
             "steps_per_s": steps / float(wall.sum()),  # of the accepted attempts, re-drops counted as time
             "redrops": int(sum(x["attempt"] for x in r)), "failed": int(sum(not x["ok"] for x in r)),
         }
@@ -103,8 +104,10 @@ def main():
         f"Machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, pybullet {m['pybullet']}, {m['system']}.",
         f"Date: {info['date']}. Part: `{args.part}`, {args.seeds} seeds per count, default physics settings.",
         "Settle time = wall-clock seconds of `sim.drop.drop`, re-drops included; steps/s = physics steps",
-        "of the accepted attempts over all wall time.", "",
-        "| parts | mean s | p95 s | max s | mean simulated s | steps/s | re-drops | failed | target |",
+        "of the accepted attempts over all wall time. Simulated seconds are deterministic; wall-clock",
+        "seconds on this shared VM varied by up to 25% between identical runs (30 parts: 443 against",
+        "568 steps/s), so a target within that margin can read met or not met from run to run.", "",
+        "| parts | mean s | p95 s | max s | simulated s, mean / p95 | steps/s | re-drops | failed | target |",
         "|---:|---:|---:|---:|---:|---:|---:|---:|---|",
     ]
     for n, s in summary.items():
@@ -113,7 +116,7 @@ def main():
             target += " : " + ("met" if s["mean_s"] <= 1.0 and s["max_s"] <= 2.0 else "NOT met")
         if n == 60:
             target += " : " + ("met" if s["p95_s"] <= 5.0 else "NOT met")
-        lines.append(f"| {n} | {s['mean_s']:.2f} | {s['p95_s']:.2f} | {s['max_s']:.2f} | {s['mean_sim_s']:.2f} | "
+        lines.append(f"| {n} | {s['mean_s']:.2f} | {s['p95_s']:.2f} | {s['max_s']:.2f} | {s['mean_sim_s']:.2f} / {s['p95_sim_s']:.2f} | "
                      f"{s['steps_per_s']:.0f} | {s['redrops']} | {s['failed']} | {target} |")
     atomic_write_text(out / "settle.md", "\n".join(lines) + "\n")
     print("\n".join(lines))

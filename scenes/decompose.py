@@ -111,7 +111,9 @@ def shrink_hull(vertices, margin):
     vertices : (V', 3) float64, triangles : (F, 3) int64 of the shrunk hull.
     """
     hull = scipy.spatial.ConvexHull(vertices)
-    A, b = hull.equations[:, :3], hull.equations[:, 3]  # A x + b <= 0 inside, |A| = 1
+    # one half-space per face plane (Qhull repeats a plane for each of its triangles)
+    planes = np.unique(np.round(hull.equations, 9), axis=0)
+    A, b = planes[:, :3], planes[:, 3]  # A x + b <= 0 inside, |A| = 1
     # Chebyshev centre: the deepest interior point and its distance to the faces
     res = scipy.optimize.linprog(
         c=[0, 0, 0, -1], A_ub=np.c_[A, np.ones(len(A))], b_ub=-b, bounds=[(None, None)] * 3 + [(0, None)],
@@ -121,6 +123,9 @@ def shrink_hull(vertices, margin):
     if offset <= 0:
         return np.asarray(vertices, dtype=np.float64), hull.simplices.astype(np.int64)
     shrunk = scipy.spatial.HalfspaceIntersection(np.c_[A, b + offset], centre).intersections
+    # where more than three planes meet, the intersection repeats the corner: merge to 1 um
+    _, keep = np.unique(np.round(shrunk, 6), axis=0, return_index=True)
+    shrunk = shrunk[np.sort(keep)]
     inner = scipy.spatial.ConvexHull(shrunk)
     used = np.unique(inner.simplices)
     remap = np.full(len(shrunk), -1, dtype=np.int64)

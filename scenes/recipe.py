@@ -112,7 +112,9 @@ class PhysicsSettings:
     solver_iterations : int
         Bullet's sequential-impulse iterations per step.
     friction, rolling_friction, spinning_friction, restitution : float
-        Contact coefficients of parts and bin.
+        Contact coefficients given to every part and to the bin. Bullet multiplies the two
+        bodies' coefficients of a contact, so friction 0.5 acts as a Coulomb coefficient of
+        0.25 (aluminium on a plastic bin); 0.6 (0.36) heaped 60 holed blocks over the rim.
     cone_friction : bool
         Bullet's exact friction cone instead of its pyramid approximation; the cone
         leaves piles creeping longer (measured in ``benchmarks/settle.py``).
