@@ -61,6 +61,11 @@ def hull_file(mesh, *, settings=DecompositionSettings(), folder=None):
     path = folder / f"{mesh_hash(mesh)[:32]}-{settings.key}.obj"
     if path.is_file():
         return path
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cache folder {folder}: cannot be created ({exc.strerror or exc}); "
+                         "expected a writable folder (set BINPICK_CACHE_DIR)") from exc
     log.info("convex decomposition of a %d-triangle mesh with CoACD: first use, can take a minute, cached afterwards",
              len(mesh.faces))
     hulls = [shrink_hull(v, settings.margin) for v in _run_coacd(mesh, settings)]
