@@ -3,7 +3,7 @@
 Spawning. Parts arrive in waves: one part per cell of a grid one bounding-sphere
 diameter wide over the bin, each at a random orientation and jittered inside its cell,
 just above the rim, so no two start in contact. The next wave comes when the last has
-fallen clear of the spawn level (or after 0.6 s, then above the pile if the bin is full).
+fallen clear of the spawn level (or after 0.3 s, then above the pile if the bin is full).
 Dropping everything at once from a tall column made parts arrive fast enough to bounce
 out and set off avalanches that left long settling tails (measured in
 ``benchmarks/settle.py``). All random numbers come from
@@ -39,7 +39,7 @@ log = logging.getLogger(__name__)
 MAX_FILL = 0.4  # parts' own volume over the bin's: a random pile heaps over the rim beyond (60 holed blocks: 0.28)
 SURGE_FACTOR = 4.0  # no part may move faster than this x the settle speeds in any 20 ms of the hold window
 WAVE_LEVELS = 2  # grid levels spawned at once
-WAVE_MAX_WAIT = 0.6  # s: the longest a wave waits for the last to fall clear of the spawn level
+WAVE_MAX_WAIT = 0.3  # s: the longest a wave waits for the last to fall clear of the spawn level
 WAVE_CLEARANCE = 0.005  # m between the highest part's centre + one cell and a wave spawned above a full bin
 
 PALETTE = (
