@@ -5,8 +5,8 @@ diameter wide over the bin, each at a random orientation and jittered inside its
 just above the rim, so no two start in contact. The next wave comes when the last has
 fallen clear of the spawn level (or after 0.3 s, then above the pile if the bin is full).
 Dropping everything at once from a tall column made parts arrive fast enough to bounce
-out and set off avalanches that left long settling tails (measured in
-``benchmarks/settle.py``). All random numbers come from
+out and set off avalanches that left long settling tails (``benchmarks/README.md``).
+All random numbers come from
 ``numpy.random.default_rng([recipe.seed, attempt])``.
 
 Settling. The pile is settled when every part moves slower than
@@ -18,8 +18,9 @@ those carry solver chatter of 0.05-0.15 rad/s on parts that go nowhere (measured
 piles), which kept settled piles "moving" for seconds.
 
 Checks. After settling every part must lie inside the bin (its centre of mass over the
-bin's inner footprint and above its floor; a full bin may heap above the rim) and no contact may interpenetrate deeper than ``max_penetration``; a failed
-attempt is re-dropped with the next sub-seed and the user is told through logging.
+bin's inner footprint and above its floor; a full bin may heap above the rim) and no
+contact may interpenetrate deeper than ``max_penetration``; a failed attempt is
+re-dropped with the next sub-seed and the user is told through logging.
 """
 
 import dataclasses
