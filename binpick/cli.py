@@ -8,6 +8,7 @@ traceback for a user error), 3 on an internal error (one line; ``-v`` shows the 
 
 import argparse
 import logging
+import signal
 import sys
 import time
 from pathlib import Path
@@ -88,7 +89,16 @@ def build_parser():
 
 
 def main(argv=None):
-    return _run(argv)
+    # a scheduler's SIGTERM unwinds like Ctrl-C, so staged output is cleaned up
+    previous = signal.signal(signal.SIGTERM, _terminated)
+    try:
+        return _run(argv)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _terminated(signum, frame):
+    raise KeyboardInterrupt
 
 
 def _run(argv):
@@ -181,4 +191,4 @@ def cmd_drop(args):
     return EXIT_OK
 
 
-DROP_FILES = ("recipe.json", "poses.json", "preview.png")
+DROP_FILES = ("recipe.json", "preview.png", "poses.json")  # poses.json last: it marks a complete output

@@ -39,7 +39,7 @@ class DecompositionSettings:
 
     @property
     def key(self):
-        return f"t{self.threshold:g}-h{self.max_hulls}-s{self.seed}-m{self.margin:g}"
+        return f"t{self.threshold:g}-h{self.max_hulls}-s{self.seed}-m{self.margin:g}b"
 
 
 def hull_file(mesh, *, settings=DecompositionSettings(), folder=None):
@@ -108,8 +108,8 @@ def shrink_hull(vertices, margin):
     Parameters
     ----------
     vertices : (V, 3) float64, metres; their convex hull is the hull.
-    margin : float, metres. A hull thinner than 4 x margin is shrunk by a quarter of its
-        inscribed radius instead, so it never vanishes.
+    margin : float, metres. A hull whose inscribed radius is under 4/3 x margin is shrunk
+        by three quarters of that radius instead, so it never vanishes.
 
     Returns
     -------
@@ -124,14 +124,19 @@ def shrink_hull(vertices, margin):
         c=[0, 0, 0, -1], A_ub=np.c_[A, np.ones(len(A))], b_ub=-b, bounds=[(None, None)] * 3 + [(0, None)],
     )
     centre, radius = res.x[:3], res.x[3]
-    offset = min(margin, 0.25 * radius)
-    if offset <= 0:
-        return np.asarray(vertices, dtype=np.float64), hull.simplices.astype(np.int64)
-    shrunk = scipy.spatial.HalfspaceIntersection(np.c_[A, b + offset], centre).intersections
-    # where more than three planes meet, the intersection repeats the corner: merge to 1 um
-    _, keep = np.unique(np.round(shrunk, 6), axis=0, return_index=True)
-    shrunk = shrunk[np.sort(keep)]
-    inner = scipy.spatial.ConvexHull(shrunk)
+    offset = min(margin, 0.75 * radius)
+    unshrunk = np.asarray(vertices, dtype=np.float64), hull.simplices.astype(np.int64)
+    if not res.success or offset <= 0:
+        return unshrunk
+    try:
+        shrunk = scipy.spatial.HalfspaceIntersection(np.c_[A, b + offset], centre).intersections
+        # where more than three planes meet, the intersection repeats a corner: merge them
+        tol = 1e-6 * float(np.ptp(shrunk, axis=0).max())
+        _, keep = np.unique(np.round(shrunk / tol), axis=0, return_index=True)
+        shrunk = shrunk[np.sort(keep)]
+        inner = scipy.spatial.ConvexHull(shrunk)
+    except (scipy.spatial.QhullError, ValueError):  # a hull too thin to shrink: keep it whole
+        return unshrunk
     used = np.unique(inner.simplices)
     remap = np.full(len(shrunk), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))

@@ -25,6 +25,7 @@ import scipy.sparse.csgraph
 from scenes.tolerances import DEFAULT_TOLERANCES
 
 FACE_KINDS = ("plane", "cylinder", "cone", "sphere", "freeform")
+SLIVER_ALTITUDE = 1e-6  # a triangle lower than this x the part's diagonal is a sliver
 
 
 @dataclass(frozen=True)
@@ -86,8 +87,12 @@ def segment_faces(mesh, *, tolerances=DEFAULT_TOLERANCES):
     pairs = np.asarray(mesh.face_adjacency, dtype=np.int64)
     angles = np.asarray(mesh.face_adjacency_angles, dtype=np.float64)
     areas = np.asarray(mesh.area_faces, dtype=np.float64)
-    # zero-area slivers (common in CAD exports) have no normal: they join a neighbour's face
-    sliver = areas <= 1e-12 * max(float(areas.max()), 1e-300)
+    # slivers (common in CAD exports) have no meaningful normal: they join a neighbour's face
+    tri = np.asarray(mesh.triangles, dtype=np.float64)
+    longest = np.max(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2), axis=1)
+    altitude = 2.0 * areas / np.maximum(longest, 1e-300)
+    sliver = altitude < SLIVER_ALTITUDE * float(np.linalg.norm(mesh.extents))
+    is_sliver = sliver.copy()
     proper = ~sliver[pairs[:, 0]] & ~sliver[pairs[:, 1]]
     smooth = pairs[proper & (angles < np.deg2rad(tolerances.sharp_angle_deg))]
     graph = scipy.sparse.coo_matrix(
@@ -113,7 +118,7 @@ def segment_faces(mesh, *, tolerances=DEFAULT_TOLERANCES):
 
     normals = np.asarray(mesh.face_normals, dtype=np.float64)
     centroids = np.asarray(mesh.triangles_center, dtype=np.float64)
-    proper = areas > 0
+    proper = ~is_sliver
     faces = tuple(
         _classify(i, normals[(face_ids == i) & proper], centroids[(face_ids == i) & proper],
                   areas[(face_ids == i) & proper], tolerances, triangles=int(np.sum(face_ids == i)))

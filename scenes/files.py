@@ -45,6 +45,9 @@ def _umask():
     return mask
 
 
+STAGE_PREFIX = ".binpick-stage-"
+
+
 def check_output_dir(out, *, owned):
     """Refuse an output folder whose contents are not ours; returns its resolved path.
 
@@ -52,9 +55,9 @@ def check_output_dir(out, *, owned):
     ----------
     out : path-like
         May not exist, may be empty, or may hold only files named in ``owned`` (an earlier
-        output of the same command, which will be replaced). Anything else is refused so
-        that no user file is lost; so is the current folder or one that holds it.
-    owned : collection of str
+        output of the same command, whose files will be replaced). Anything else is refused
+        so that no user file is lost; so is the current folder or one that holds it.
+    owned : sequence of str
         The file names the command writes.
 
     Returns
@@ -69,7 +72,7 @@ def check_output_dir(out, *, owned):
     if out.exists():
         if not out.is_dir():
             raise InputError(f"--out {shown}: exists and is not a folder; expected a new or earlier output folder")
-        foreign = sorted(p.name for p in out.iterdir() if p.name not in owned)
+        foreign = sorted(p.name for p in out.iterdir() if p.name not in owned and not p.name.startswith(STAGE_PREFIX))
         if foreign:
             more = f" and {len(foreign) - 1} more" if len(foreign) > 1 else ""
             raise InputError(
@@ -81,27 +84,37 @@ def check_output_dir(out, *, owned):
 
 @contextlib.contextmanager
 def staged_output_dir(out, *, owned):
-    """Build an output folder under a temporary name and move it into place on success.
+    """Write an output folder's files under temporary names and move them into place at the end.
 
-    Enter it before long work: a folder that cannot be written fails at once.
+    A new folder is built beside its final place and renamed into it. Into an existing
+    (empty or earlier) folder, such as a mount point, the files are staged in a hidden
+    sub-folder and each replaces its old version with an atomic rename, in the order of
+    ``owned`` (put the file that marks a complete output last); files not in ``owned`` are
+    never touched. Enter it before long work: a place that cannot be written fails at once.
 
     Parameters
     ----------
     out : path-like
         Final folder, checked with :func:`check_output_dir`.
-    owned : collection of str
-        The file names the command writes.
+    owned : sequence of str
+        The file names the command writes, in the order they are moved into place.
 
     Yields
     ------
     stage : Path
-        The folder to write into. On an exception it is removed and ``out`` is untouched.
+        The folder to write into. On an exception (or SIGTERM turned into SystemExit) it is
+        removed and ``out`` is as it was.
     """
     shown = out
     out = check_output_dir(out, owned=owned)
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
+        if out.exists():
+            for stale in out.glob(STAGE_PREFIX + "*"):  # left by a killed run
+                shutil.rmtree(stale, ignore_errors=True)
+            stage = Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=out))
+        else:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
         os.chmod(stage, 0o777 & ~_umask())
     except OSError as exc:
         raise InputError(f"--out {shown}: cannot create a folder there ({exc.strerror or exc}); "
@@ -111,21 +124,20 @@ def staged_output_dir(out, *, owned):
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise
-    old = out.parent / f".{out.name}.old-{os.getpid()}" if out.exists() else None
     try:
-        if old is not None:
-            os.replace(out, old)
-        try:
-            os.replace(stage, out)
-        except OSError:
-            if old is not None:
-                os.replace(old, out)  # put the earlier output back
-            raise
+        if stage.parent != out:
+            try:
+                os.rename(stage, out)  # fails if out appeared meanwhile: then file by file
+                return
+            except OSError:
+                out.mkdir(parents=True, exist_ok=True)
+        for name in owned:
+            if (stage / name).exists():
+                os.replace(stage / name, out / name)
     except OSError as exc:
-        shutil.rmtree(stage, ignore_errors=True)
         raise InputError(f"--out {shown}: cannot write there ({exc.strerror or exc}); expected a writable folder") from exc
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
 
 
 def cache_dir():

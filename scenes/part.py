@@ -134,7 +134,8 @@ def principal_axes(inertia):
     elif any(equal):
         unique = 2 if equal[0] else 0
         a = axes[:, unique]
-        e = np.eye(3)[np.argmin(np.abs(a))]  # the object axis least aligned with the unique one
+        a_clean = np.where(np.abs(a) < 1e-9, 0.0, np.abs(a))  # rounding noise must not pick the axis
+        e = np.eye(3)[np.argmin(a_clean)]  # the object axis least aligned with the unique one
         b = e - (e @ a) * a
         b /= np.linalg.norm(b)
         pair = [b, np.cross(a, b)]

@@ -25,9 +25,15 @@ def _typed(value, kind, name):
     if isinstance(value, np.generic):
         value = value.item()
     if kind is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise InputError(f"{name}: {value!r}; expected a finite number")
-        return float(value)
+        try:
+            value = float(value)
+        except OverflowError:
+            raise InputError(f"{name}: an integer of {len(str(value))} digits; expected a finite number") from None
+        if not math.isfinite(value):
+            raise InputError(f"{name}: {value!r}; expected a finite number")
+        return value
     if kind is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise InputError(f"{name}: {value!r}; expected an integer")
@@ -218,6 +224,8 @@ class SceneRecipe:
             raise InputError(f"{name}: not valid JSON ({exc.msg} at line {exc.lineno}); expected a recipe object") from exc
         except RecursionError as exc:
             raise InputError(f"{name}: nested too deeply to be a recipe; expected a recipe object") from exc
+        except ValueError as exc:  # e.g. an integer longer than Python's 4300-digit limit
+            raise InputError(f"{name}: {str(exc).splitlines()[0]}; expected a recipe object") from exc
         return cls.from_dict(d, name=name)
 
     @classmethod

@@ -38,6 +38,7 @@ from sim.physics import Physics
 log = logging.getLogger(__name__)
 
 MAX_FILL = 0.4  # parts' own volume over the bin's: a random pile heaps over the rim beyond (60 holed blocks: 0.28)
+THIN_PART = 0.008  # m: parts thinner than this get Bullet substeps (2 mm plates tunnelled at 1/240 s)
 SURGE_FACTOR = 4.0  # no part may move faster than this x the settle speeds in any 20 ms of the hold window
 WAVE_LEVELS = 2  # grid levels spawned at once
 WAVE_MAX_WAIT = 0.3  # s: the longest a wave waits for the last to fall clear of the spawn level
@@ -81,6 +82,8 @@ class DropResult:
     spawned : int
         Parts that entered the world; fewer than the recipe's when ``max_sim_time`` ran out
         while parts were still arriving.
+    substeps : int
+        Bullet substeps per step, from the thinnest part (:func:`substeps_for`).
     failures : tuple of str
         Why each rejected attempt was rejected (all of them when ``ok`` is False).
     wall_time : float
@@ -97,6 +100,7 @@ class DropResult:
     steps: int
     attempt: int
     spawned: int = -1
+    substeps: int = 1
     failures: tuple = ()
     wall_time: float = field(default=0.0, compare=False)
 
@@ -114,6 +118,7 @@ class DropResult:
                 "ok": self.ok, "settled": self.settled, "all_inside": self.all_inside,
                 "max_penetration_m": self.max_penetration, "sim_time_s": self.sim_time, "steps": self.steps,
                 "attempt": self.attempt, "sub_seed": [self.recipe.seed, self.attempt], "spawned": self.spawned,
+                "substeps": self.substeps,
                 "failures": list(self.failures),
             },
         }
@@ -158,6 +163,13 @@ def drop(recipe, *, parts=None):
         else:
             log.warning("drop of seed %d failed all %d attempts; keeping the last", recipe.seed, attempt + 1)
     return dataclasses.replace(result, failures=tuple(failures), wall_time=time.perf_counter() - t0)
+
+
+def substeps_for(parts):
+    """Bullet substeps per step so that the thinnest part cannot tunnel through another:
+    one per ``THIN_PART`` metres of thinness missing (a 2 mm plate: 4; the built-ins: 1)."""
+    thinnest = min(float(np.min(p.mesh.bounding_box_oriented.primitive.extents)) for p in parts)
+    return max(1, int(np.ceil(THIN_PART / thinnest - 1e-9)))
 
 
 def check_capacity(recipe, parts):
@@ -261,7 +273,8 @@ def _attempt(recipe, parts, attempt, trace=None):
     names = [names[i] for i in order]
     ph = recipe.physics
     colors = _colors(recipe)
-    with Physics(ph) as physics:
+    substeps = substeps_for(parts[n] for n in set(names))
+    with Physics(ph, substeps=substeps) as physics:
         T_world_bin = physics.add_bin(recipe.bin)
         radii = np.array([parts[n].radius for n in names])
         cells, cell = spawn_grid(recipe, float(radii.max()))
@@ -313,7 +326,7 @@ def _attempt(recipe, parts, attempt, trace=None):
     return DropResult(
         recipe=recipe, instances=instances, T_world_bin=T_world_bin, settled=settled, all_inside=inside,
         max_penetration=penetration, sim_time=steps * ph.timestep, steps=steps, attempt=attempt,
-        spawned=len(bodies),
+        spawned=len(bodies), substeps=substeps,
     )
 
 

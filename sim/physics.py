@@ -38,6 +38,9 @@ def _pybullet():
     return pybullet
 
 
+FLOOR_THICKNESS = 0.05  # m: a thin plate falling edge-first crossed a 10 mm floor in one step
+
+
 class Physics:
     """Owns one pybullet DIRECT client; every call passes its id.
 
@@ -46,9 +49,11 @@ class Physics:
     Parameters
     ----------
     settings : scenes.recipe.PhysicsSettings
+    substeps : int
+        Bullet substeps per ``settings.timestep`` step (thin parts need shorter steps).
     """
 
-    def __init__(self, settings):
+    def __init__(self, settings, *, substeps=1):
         self._p = _pybullet()
         self.settings = settings
         self._cid = self._p.connect(self._p.DIRECT)
@@ -58,7 +63,8 @@ class Physics:
         p.setPhysicsEngineParameter(
             fixedTimeStep=settings.timestep, numSolverIterations=settings.solver_iterations,
             deterministicOverlappingPairs=1, enableConeFriction=int(settings.cone_friction),
-            contactBreakingThreshold=settings.contact_breaking_threshold, physicsClientId=cid,
+            contactBreakingThreshold=settings.contact_breaking_threshold, numSubSteps=int(substeps),
+            physicsClientId=cid,
         )
         self._shapes = {}  # mesh hash -> (collision id, visual id, T_principal_obj)
         self.bodies = []  # body ids of parts, in insertion order
@@ -87,8 +93,9 @@ class Physics:
         p, cid = self._p, self._cid
         lx, ly, h = spec.inner_size
         t = spec.wall_thickness
+        floor = max(t, FLOOR_THICKNESS)
         boxes = [  # (half extents, centre)
-            ((lx / 2 + t, ly / 2 + t, t / 2), (0, 0, -t / 2)),
+            ((lx / 2 + t, ly / 2 + t, floor / 2), (0, 0, -floor / 2)),
             ((t / 2, ly / 2 + t, h / 2), (lx / 2 + t / 2, 0, h / 2)),
             ((t / 2, ly / 2 + t, h / 2), (-lx / 2 - t / 2, 0, h / 2)),
             ((lx / 2, t / 2, h / 2), (0, ly / 2 + t / 2, h / 2)),
@@ -96,9 +103,10 @@ class Physics:
         ]
         # a wide ground so a part that escapes comes to rest and is reported, not lost
         ground = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
-        floor = p.createVisualShape(p.GEOM_BOX, halfExtents=(2.0, 2.0, 0.0005), rgbaColor=(0.82, 0.82, 0.8, 1),
-                                    physicsClientId=cid)
-        self.bin_bodies.append(p.createMultiBody(0, ground, floor, basePosition=(0, 0, -t), physicsClientId=cid))
+        ground_vis = p.createVisualShape(p.GEOM_BOX, halfExtents=(2.0, 2.0, 0.0005), rgbaColor=(0.82, 0.82, 0.8, 1),
+                                         physicsClientId=cid)
+        self.bin_bodies.append(p.createMultiBody(0, ground, ground_vis, basePosition=(0, 0, -floor),
+                                                 physicsClientId=cid))
         for half, centre in boxes:
             col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=cid)
             vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=(0.55, 0.57, 0.6, 1),

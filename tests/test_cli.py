@@ -107,3 +107,22 @@ def test_drop_that_fails_its_checks_exits_1_and_keeps_the_evidence(tmp_path):
     assert code == 1
     assert "failed its checks on every attempt: attempt 0: not settled" in stderr
     assert json.loads((tmp_path / "o" / "poses.json").read_text())["checks"]["ok"] is False
+
+
+def test_files_added_to_out_during_a_run_survive(tmp_path, monkeypatch):
+    """Only the files binpick writes are replaced; a mount point or a folder others write
+    into keeps everything else."""
+    import sim.drop
+
+    out = tmp_path / "o"
+    out.mkdir()
+    real_drop = sim.drop.drop
+
+    def drop_and_meddle(*args, **kwargs):
+        (out / "written_meanwhile.txt").write_text("keep")
+        return real_drop(*args, **kwargs)
+
+    monkeypatch.setattr(sim.drop, "drop", drop_and_meddle)
+    assert main(["drop", "--count", "2", "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["poses.json", "preview.png", "recipe.json",
+                                                     "written_meanwhile.txt"]

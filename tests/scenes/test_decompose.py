@@ -54,7 +54,7 @@ def test_hulls_are_shrunk_by_the_collision_margin():
     v, tris = decompose.shrink_hull(cube, 0.001)
     np.testing.assert_allclose(np.sort(np.abs(v), axis=0), np.full((8, 3), 0.004), atol=1e-12)
     assert len(tris) == 12
-    # a slab thinner than 4 margins loses only a quarter of its half-thickness
+    # a slab whose half-thickness is under 4/3 margin keeps a quarter of it
     slab = cube * [1, 1, 0.2]
     v, _ = decompose.shrink_hull(slab, 0.001)
-    np.testing.assert_allclose(np.abs(v[:, 2]), 0.00075, atol=1e-12)
+    np.testing.assert_allclose(np.abs(v[:, 2]), 0.00025, atol=1e-12)

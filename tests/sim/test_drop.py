@@ -135,3 +135,18 @@ def test_an_overfull_recipe_is_refused():
 
     with pytest.raises(InputError, match=r"--count/recipe: 200 parts of 8.38 L do not fit a 9.0 L bin"):
         drop(SceneRecipe(parts=(PartCount("holed_block", 200),)))
+
+
+def test_thin_plates_get_substeps_and_stay_in_the_bin(tmp_path):
+    """A 2 mm plate falling edge-first crossed the floor in one 1/240 s step."""
+    import trimesh
+
+    from scenes.library import load_part
+    from sim.drop import substeps_for
+
+    path = tmp_path / "plate.stl"
+    trimesh.creation.box((60.0, 40.0, 2.0)).export(path)
+    plate = load_part(str(path))
+    assert substeps_for([plate]) == 4 and substeps_for([load_part("holed_block")]) == 1
+    result = drop(SceneRecipe(parts=(PartCount(str(path), 10),), seed=0))
+    assert result.ok and result.attempt == 0 and result.substeps == 4, result.failures
