@@ -186,25 +186,11 @@ class Physics:
         T_world_body[:, 3, 3] = 1.0
         return T_world_body @ np.stack([self._T_principal_obj[b] for b in bodies])
 
-    def speeds(self, bodies=None):
-        """Linear (m/s) and angular (rad/s) speed of each part body, two ``(N,)`` arrays."""
-        bodies = self.bodies if bodies is None else bodies
-        lin, ang = np.zeros(len(bodies)), np.zeros(len(bodies))
-        for i, b in enumerate(bodies):
-            v, w = self._p.getBaseVelocity(b, physicsClientId=self._cid)
-            lin[i], ang[i] = np.linalg.norm(v), np.linalg.norm(w)
-        return lin, ang
-
     def max_penetration(self):
         """Deepest interpenetration among all contacts, metres (0 when none)."""
         contacts = self._p.getContactPoints(physicsClientId=self._cid)
         depth = [-c[8] for c in contacts if c[1] in self._T_principal_obj or c[2] in self._T_principal_obj]
         return float(max([0.0] + depth))
-
-    def remove_part(self, body):
-        self._p.removeBody(body, physicsClientId=self._cid)
-        self.bodies.remove(body)
-        del self._T_principal_obj[body]
 
     def camera_image(self, width, height, view, projection):
         """pybullet's software renderer: RGB ``(H, W, 3) uint8`` and segmentation ``(H, W) int32``
