@@ -78,14 +78,30 @@ def build_parser():
     p = sub.add_parser("drop", help="drop parts into a bin (physics only)",
                        description="Drop parts into the bin until the pile settles; write the recipe, the "
                                    "ground-truth poses and a preview picture into --out.")
+    _add_scene_args(p)
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.set_defaults(func=cmd_drop)
+
+    p = sub.add_parser("scene", help="drop and render a scene: 2 cameras x 3 lights, with ground truth",
+                       description="Drop parts into the bin and render the pile as the bench's sensor sees it: "
+                                   "two calibrated cameras, each under each of three light sources in turn, "
+                                   "path traced with Mitsuba 3, plus exact per-pixel ground truth and a contact "
+                                   "sheet, into the scene folder --out.")
+    _add_scene_args(p)
+    p.add_argument("--quality", choices=("preview", "default", "high"), default="default",
+                   help="preview: 160x120, 16 spp; default: 640x480, 64 spp; high: 1280x960, 256 spp "
+                        "(default: default)")
+    p.add_argument("--out", required=True, metavar="DIR", help="scene folder to write")
+    p.set_defaults(func=cmd_scene)
+    return parser
+
+
+def _add_scene_args(p):
     _add_part_args(p)
     p.add_argument("--count", type=_int_at_least(1, "a positive integer"), default=20, help="number of parts (default: 20)")
     p.add_argument("--seed", type=_int_at_least(0, "a seed >= 0"), default=0, help="random seed (default: 0)")
     p.add_argument("--recipe", metavar="FILE|NAME",
                    help="scene recipe JSON file or built-in recipe name, e.g. mixed (overrides --part/--count/--seed)")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    p.set_defaults(func=cmd_drop)
-    return parser
 
 
 def main(argv=None):
@@ -153,18 +169,23 @@ def cmd_parts(args):
     return EXIT_OK
 
 
+def _recipe(args):
+    from scenes.library import is_mesh_path
+    from scenes.recipe import PartCount, SceneRecipe
+
+    if args.recipe:
+        return SceneRecipe.load(args.recipe)
+    spec = str(Path(args.part).resolve()) if is_mesh_path(args.part) else args.part
+    return SceneRecipe(parts=(PartCount(spec, args.count, args.units, args.density),), seed=args.seed)
+
+
 def cmd_drop(args):
     from scenes.files import atomic_write_json, atomic_write_text, staged_output_dir
-    from scenes.library import is_mesh_path, load_part
-    from scenes.recipe import PartCount, SceneRecipe
+    from scenes.library import load_part
     from sim.drop import drop, rebuild
     from sim.preview import render_preview, write_png
 
-    if args.recipe:
-        recipe = SceneRecipe.load(args.recipe)
-    else:
-        spec = str(Path(args.part).resolve()) if is_mesh_path(args.part) else args.part
-        recipe = SceneRecipe(parts=(PartCount(spec, args.count, args.units, args.density),), seed=args.seed)
+    recipe = _recipe(args)
     parts = {pc.part: load_part(pc.part, units=pc.units, density=pc.density) for pc in recipe.parts}
     t0 = time.perf_counter()
     with staged_output_dir(args.out, owned=DROP_FILES) as stage:
@@ -192,3 +213,33 @@ def cmd_drop(args):
 
 
 DROP_FILES = ("recipe.json", "preview.png", "poses.json")  # poses.json last: it marks a complete output
+
+
+def cmd_scene(args):
+    from scenes.files import check_output_dir
+    from scenes.library import load_part
+    from sim.backend import mitsuba
+    from sim.scene_folder import SCENE_FILES, render_scene, write_scene
+
+    recipe = _recipe(args)
+    check_output_dir(args.out, owned=SCENE_FILES)  # refuse a bad --out before minutes of work
+    parts = {pc.part: load_part(pc.part, units=pc.units, density=pc.density) for pc in recipe.parts}
+    _, variant = mitsuba()
+    t0 = time.perf_counter()
+    steps = iter(range(1, 100))
+
+    def progress(text):
+        print(f"[{next(steps)}/8 {time.perf_counter() - t0:5.1f} s] {text}", file=sys.stderr, flush=True)
+
+    scene = render_scene(recipe, args.quality, parts=parts, progress=progress)
+    write_scene(scene, args.out)
+    q = scene.quality
+    seen = sum(1 for i in scene.instances if i.visible_fraction[0] > 0)
+    print(f"rendered {len(scene.instances)} parts ({seen} seen by cam0), 2 cameras x 3 lights at {q.name} "
+          f"({q.width}x{q.height}, {q.spp} spp, depth {q.max_depth}, {variant}) in {time.perf_counter() - t0:.1f} s")
+    print(f"wrote {args.out}/ (scene.json, images cam*_light*.npy, ground truth, contact_sheet.png)")
+    if not scene.ok:
+        print("binpick scene: the pile failed its checks on every attempt: " + "; ".join(scene.drop["checks"]["failures"]),
+              file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK

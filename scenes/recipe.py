@@ -77,12 +77,20 @@ def _coerce_fields(obj, name):
 @dataclass(frozen=True)
 class PartCount:
     """``count`` instances of one part: a built-in name or a mesh path with its ``units``,
-    made of material of ``density`` kg/m^3."""
+    made of material of ``density`` kg/m^3.
+
+    ``material`` is how it renders: ``diffuse`` (Lambertian of reflectance ``albedo``, the
+    paper's assumption) or ``roughconductor`` (aluminium with GGX roughness ``roughness``,
+    for studies of metal parts; photometric stereo is not expected to work on it).
+    """
 
     part: str = DEFAULT_PART
     count: int = 10
     units: str = "mm"
     density: float = DEFAULT_DENSITY
+    albedo: float = 0.6
+    material: str = "diffuse"
+    roughness: float = 0.2
 
     def __post_init__(self):
         _coerce_fields(self, "recipe.part")
@@ -164,13 +172,56 @@ class PhysicsSettings:
 
 
 @dataclass(frozen=True)
+class RigSpec:
+    """The sensor: three light sources and a stereo pair of cameras over the bin.
+
+    Attributes
+    ----------
+    light_zenith_deg : float
+        Angle of every light source from the vertical (world z).
+    light_azimuths_deg : (3,) tuple of float
+        Azimuths from world +x towards +y, one per light source and image.
+    light_kind : str
+        ``directional`` (distant lights, the photometric-stereo assumption) or ``point``.
+    light_irradiance : float
+        W/m^2 on a surface square to the light (for ``point``: at the bin's floor centre).
+        The default, pi, makes a white Lambertian face square to the light radiance 1.
+    light_distance : float
+        Metres from the bin's floor centre to a point light.
+    camera_height : float
+        Metres of both camera centres above the bin floor.
+    baseline : float
+        Metres between the camera centres, along world x; both look at the floor centre.
+    fov_x_deg : float
+        Horizontal field of view.
+    bin_albedo, ground_albedo : float
+        Lambertian reflectance of the bin and of the ground around it.
+    """
+
+    light_zenith_deg: float = 40.0
+    light_azimuths_deg: tuple = (0.0, 120.0, 240.0)
+    light_kind: str = "directional"
+    light_irradiance: float = math.pi
+    light_distance: float = 1.0
+    camera_height: float = 0.85
+    baseline: float = 0.10
+    fov_x_deg: float = 24.0
+    bin_albedo: float = 0.35
+    ground_albedo: float = 0.5
+
+    def __post_init__(self):
+        _coerce_fields(self, "recipe.rig")
+
+
+@dataclass(frozen=True)
 class SceneRecipe:
-    """A scene: parts and counts, the bin, the seed and the physics settings."""
+    """A scene: parts and counts, the bin, the seed, the physics settings and the sensor rig."""
 
     parts: tuple = (PartCount(),)
     seed: int = 0
     bin: BinSpec = field(default_factory=BinSpec)
     physics: PhysicsSettings = field(default_factory=PhysicsSettings)
+    rig: RigSpec = field(default_factory=RigSpec)
 
     def __post_init__(self):
         if isinstance(self.parts, PartCount):
@@ -188,6 +239,7 @@ class SceneRecipe:
     def to_dict(self):
         d = dataclasses.asdict(self)
         d["bin"]["inner_size"] = list(self.bin.inner_size)
+        d["rig"]["light_azimuths_deg"] = list(self.rig.light_azimuths_deg)
         return {"version": RECIPE_VERSION, **d}
 
     def to_json(self):
@@ -213,6 +265,7 @@ class SceneRecipe:
             "seed": _typed(d.get("seed", 0), int, f"{name}.seed"),
             "bin": _build(BinSpec, d.get("bin", {}), f"{name}.bin"),
             "physics": _build(PhysicsSettings, d.get("physics", {}), f"{name}.physics"),
+            "rig": _build(RigSpec, d.get("rig", {}), f"{name}.rig"),
         }
         return cls(**kwargs)
 
@@ -292,6 +345,18 @@ PHYSICS_RANGES = {  # field: (lowest, highest, unit)
     "max_penetration": (1e-5, 0.05, "m"),
     "max_attempts": (1, 50, ""),
 }
+RIG_RANGES = {
+    "light_zenith_deg": (0.0, 80.0, "deg"),
+    "light_irradiance": (1e-3, 1e4, "W/m^2"),
+    "light_distance": (0.1, 100.0, "m"),
+    "camera_height": (0.1, 10.0, "m"),
+    "baseline": (0.0, 2.0, "m"),
+    "fov_x_deg": (1.0, 120.0, "deg"),
+    "bin_albedo": (0.0, 1.0, ""),
+    "ground_albedo": (0.0, 1.0, ""),
+}
+MATERIALS = ("diffuse", "roughconductor")
+LIGHT_KINDS = ("directional", "point")
 MAX_PARTS = 500
 SEED_MAX = 2**63 - 1
 
@@ -315,6 +380,10 @@ def _check_recipe(r):
         if pc.units not in ("mm", "m"):
             raise InputError(f"recipe.parts[{i}].units: {pc.units!r}; expected 'mm' or 'm'")
         _in_range(pc.density, 100.0, 25000.0, f"recipe.parts[{i}].density", "kg/m^3")
+        _in_range(pc.albedo, 0.0, 1.0, f"recipe.parts[{i}].albedo")
+        if pc.material not in MATERIALS:
+            raise InputError(f"recipe.parts[{i}].material: {pc.material!r}; expected one of {', '.join(MATERIALS)}")
+        _in_range(pc.roughness, 0.001, 1.0, f"recipe.parts[{i}].roughness")
     if r.instance_count > MAX_PARTS:
         raise InputError(f"recipe (or --count): {r.instance_count} parts; expected at most {MAX_PARTS}")
     for k, size in enumerate(r.bin.inner_size):
@@ -323,3 +392,12 @@ def _check_recipe(r):
     for name, (lo, hi, unit) in PHYSICS_RANGES.items():
         _in_range(getattr(r.physics, name), lo, hi, f"recipe.physics.{name}", unit)
     _in_range(r.seed, 0, SEED_MAX, "recipe.seed")
+    for name, (lo, hi, unit) in RIG_RANGES.items():
+        _in_range(getattr(r.rig, name), lo, hi, f"recipe.rig.{name}", unit)
+    for k, azimuth in enumerate(r.rig.light_azimuths_deg):
+        _in_range(azimuth, -360.0, 360.0, f"recipe.rig.light_azimuths_deg[{k}]", "deg")
+    if r.rig.light_kind not in LIGHT_KINDS:
+        raise InputError(f"recipe.rig.light_kind: {r.rig.light_kind!r}; expected one of {', '.join(LIGHT_KINDS)}")
+    if r.rig.camera_height <= r.bin.inner_size[2] + 0.05:
+        raise InputError(f"recipe.rig.camera_height: {r.rig.camera_height!r} m; expected at least 5 cm above the "
+                         f"bin's {r.bin.inner_size[2]!r} m walls")

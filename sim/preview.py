@@ -63,11 +63,16 @@ def render_preview(physics, bin_spec, *, width=480, height=360):
     return cv2.cvtColor(np.concatenate(panels, axis=1), cv2.COLOR_BGR2RGB)
 
 
-def write_png(path, rgb):
-    """Write an RGB ``(H, W, 3) uint8`` image as PNG, atomically."""
+def encode_png(rgb):
+    """PNG bytes of an RGB ``(H, W, 3) uint8`` image."""
     import cv2
 
     ok, buf = cv2.imencode(".png", cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2BGR))
     if not ok:
-        raise RuntimeError(f"PNG encoding failed for {path}")
-    atomic_write_bytes(path, buf.tobytes())
+        raise RuntimeError(f"PNG encoding failed for an image of shape {np.shape(rgb)}")
+    return buf.tobytes()
+
+
+def write_png(path, rgb):
+    """Write an RGB ``(H, W, 3) uint8`` image as PNG, atomically."""
+    atomic_write_bytes(path, encode_png(rgb))

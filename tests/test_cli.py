@@ -50,9 +50,12 @@ def test_drop_writes_recipe_poses_and_preview(tmp_path):
     (["drop", "--density", "-5"], "argument --density: -5 is outside 100-25000 kg/m^3"),
     (["drop", "--recipe", "missing.json"], "--recipe missing.json: not found"),
     (["bake"], "invalid choice: 'bake'"),
+    (["scene", "--quality", "ultra"], "argument --quality: invalid choice: 'ultra'"),
+    (["scene", "--count", "0"], "argument --count: 0 is not a positive integer"),
+    (["scene", "--recipe", "missing.json"], "--recipe missing.json: not found"),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, message):
-    if args[0] == "drop":
+    if args[0] in ("drop", "scene"):
         args = args + ["--out", str(tmp_path / "o")]
     code, stdout, stderr = run(*args)
     assert code == 2
@@ -126,3 +129,13 @@ def test_files_added_to_out_during_a_run_survive(tmp_path, monkeypatch):
     assert main(["drop", "--count", "2", "--out", str(out)]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["poses.json", "preview.png", "recipe.json",
                                                      "written_meanwhile.txt"]
+
+
+def test_scene_refuses_a_foreign_folder_before_rendering(tmp_path):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("keep me")
+    code, stdout, stderr = run("scene", "--count", "2", "--quality", "preview", "--out", str(out))
+    assert code == 2 and "expected a new, empty or earlier binpick output folder" in stderr
+    assert len(stderr.strip().splitlines()) == 1, stderr
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
