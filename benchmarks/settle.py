@@ -12,8 +12,6 @@ included (the convex decomposition is cached beforehand and not counted).
 import argparse
 import json
 import logging
-import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -29,25 +27,13 @@ from scenes.library import load_part  # noqa: E402
 from scenes.recipe import PartCount, SceneRecipe  # noqa: E402
 from sim.drop import drop  # noqa: E402
 
+from benchmarks.machine import machine as _machine  # noqa: E402
+
 TARGETS = {30: "mean <= 1.0 s and max <= 2.0 s", 60: "p95 <= 5 s"}
 
 
 def machine():
-    cpu = platform.processor() or "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    from importlib.metadata import version
-
-    return {
-        "cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
-        "system": f"{platform.system()} {platform.release()}", "pybullet": version("pybullet"),
-        "coacd": version("coacd"), "numpy": np.__version__,
-    }
+    return _machine("pybullet", "coacd")
 
 
 def run(part, counts, seeds):

@@ -88,9 +88,9 @@ def build_parser():
                                    "path traced with Mitsuba 3, plus exact per-pixel ground truth and a contact "
                                    "sheet, into the scene folder --out.")
     _add_scene_args(p)
-    p.add_argument("--quality", choices=("preview", "default", "high"), default="default",
-                   help="preview: 160x120, 16 spp; default: 640x480, 64 spp; high: 1280x960, 256 spp "
-                        "(default: default)")
+    p.add_argument("--quality", choices=("preview", "fast", "default", "high"), default="default",
+                   help="preview: 160x120, 16 spp; fast: 640x480, 36 spp; default: 640x480, 64 spp; "
+                        "high: 1280x960, 256 spp, depth 4 (default: default)")
     p.add_argument("--out", required=True, metavar="DIR", help="scene folder to write")
     p.set_defaults(func=cmd_scene)
     return parser
@@ -216,23 +216,24 @@ DROP_FILES = ("recipe.json", "preview.png", "poses.json")  # poses.json last: it
 
 
 def cmd_scene(args):
-    from scenes.files import check_output_dir
+    from scenes.files import staged_output_dir
     from scenes.library import load_part
     from sim.backend import mitsuba
-    from sim.scene_folder import SCENE_FILES, render_scene, write_scene
+    from sim.scene_folder import SCENE_FILES, render_scene, write_scene_files
 
     recipe = _recipe(args)
-    check_output_dir(args.out, owned=SCENE_FILES)  # refuse a bad --out before minutes of work
-    parts = {pc.part: load_part(pc.part, units=pc.units, density=pc.density) for pc in recipe.parts}
-    _, variant = mitsuba()
+    _, variant = mitsuba()  # a bad backend is reported before any long work
     t0 = time.perf_counter()
     steps = iter(range(1, 100))
 
     def progress(text):
         print(f"[{next(steps)}/8 {time.perf_counter() - t0:5.1f} s] {text}", file=sys.stderr, flush=True)
 
-    scene = render_scene(recipe, args.quality, parts=parts, progress=progress)
-    write_scene(scene, args.out)
+    # staged first: an --out that cannot be written fails before minutes of rendering
+    with staged_output_dir(args.out, owned=SCENE_FILES) as stage:
+        parts = {pc.part: load_part(pc.part, units=pc.units, density=pc.density) for pc in recipe.parts}
+        scene = render_scene(recipe, args.quality, parts=parts, progress=progress)
+        write_scene_files(scene, stage)
     q = scene.quality
     seen = sum(1 for i in scene.instances if i.visible_fraction[0] > 0)
     print(f"rendered {len(scene.instances)} parts ({seen} seen by cam0), 2 cameras x 3 lights at {q.name} "

@@ -89,8 +89,9 @@ def staged_output_dir(out, *, owned):
     A new folder is built beside its final place and renamed into it. Into an existing
     (empty or earlier) folder, such as a mount point, the files are staged in a hidden
     sub-folder and each replaces its old version with an atomic rename, in the order of
-    ``owned`` (put the file that marks a complete output last); files not in ``owned`` are
-    never touched. Enter it before long work: a place that cannot be written fails at once.
+    ``owned``; put the file that marks a complete output last: its old version is removed
+    before anything is replaced, so an interruption leaves a folder without a marker. Files
+    not in ``owned`` are never touched. Enter it before long work: a place that cannot be written fails at once.
 
     Parameters
     ----------
@@ -131,6 +132,10 @@ def staged_output_dir(out, *, owned):
                 return
             except OSError:
                 out.mkdir(parents=True, exist_ok=True)
+        # the marker of a complete output goes first, so a half-replaced folder never looks complete
+        marker = out / owned[-1]
+        if (stage / owned[-1]).exists() and (marker.exists() or marker.is_symlink()):
+            marker.unlink()
         for name in owned:
             if (stage / name).exists():
                 os.replace(stage / name, out / name)

@@ -355,6 +355,7 @@ RIG_RANGES = {
     "bin_albedo": (0.0, 1.0, ""),
     "ground_albedo": (0.0, 1.0, ""),
 }
+MIN_LIGHT_DET = 0.01  # |det| of the three light directions; the default rig has 0.82, zenith 5 deg 0.02
 MATERIALS = ("diffuse", "roughconductor")
 LIGHT_KINDS = ("directional", "point")
 MAX_PARTS = 500
@@ -398,6 +399,13 @@ def _check_recipe(r):
         _in_range(azimuth, -360.0, 360.0, f"recipe.rig.light_azimuths_deg[{k}]", "deg")
     if r.rig.light_kind not in LIGHT_KINDS:
         raise InputError(f"recipe.rig.light_kind: {r.rig.light_kind!r}; expected one of {', '.join(LIGHT_KINDS)}")
+    zen = math.radians(r.rig.light_zenith_deg)
+    S = np.array([[math.sin(zen) * math.cos(math.radians(a)), math.sin(zen) * math.sin(math.radians(a)), math.cos(zen)]
+                  for a in r.rig.light_azimuths_deg])
+    if abs(np.linalg.det(S)) < MIN_LIGHT_DET:
+        raise InputError(f"recipe.rig: zenith {r.rig.light_zenith_deg!r} deg and azimuths "
+                         f"{list(r.rig.light_azimuths_deg)!r} give light directions that are nearly coplanar "
+                         f"(det {np.linalg.det(S):.3g}); expected three independent directions for photometric stereo")
     if r.rig.camera_height <= r.bin.inner_size[2] + 0.05:
         raise InputError(f"recipe.rig.camera_height: {r.rig.camera_height!r} m; expected at least 5 cm above the "
                          f"bin's {r.bin.inner_size[2]!r} m walls")

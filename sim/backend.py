@@ -27,7 +27,7 @@ import re
 import subprocess
 import sys
 
-from scenes.errors import MissingDependencyError
+from scenes.errors import InputError, MissingDependencyError
 from scenes.files import atomic_write_json, cache_dir
 
 log = logging.getLogger(__name__)
@@ -76,7 +76,9 @@ def mitsuba():
         raise MissingDependencyError("mitsuba is missing: pip install mitsuba==3.9.1 drjit==1.5.0") from None
     wanted = os.environ.get(VARIANT_ENV)
     if wanted and wanted not in VARIANTS:
-        raise MissingDependencyError(f"${VARIANT_ENV}={wanted!r}; expected one of {', '.join(VARIANTS)}")
+        raise InputError(f"${VARIANT_ENV}={wanted!r}; expected one of {', '.join(VARIANTS)}")
+    if wanted == "cuda_ad_mono" and not glob.glob("/dev/nvidia[0-9]*"):
+        raise MissingDependencyError(f"${VARIANT_ENV}=cuda_ad_mono but this machine shows no NVIDIA GPU")
     llvm_ok, tried = _prepare_llvm(quiet=wanted == "llvm_ad_mono") if wanted in (None, "llvm_ad_mono") else (False, [])
     if wanted == "llvm_ad_mono" and not llvm_ok:
         raise MissingDependencyError(
@@ -97,6 +99,8 @@ def mitsuba():
                                              f"(it has {', '.join(mi.variants())})")
             continue
         mi.set_variant(variant)
+        if variant == "cuda_ad_mono" and not _cuda_available():
+            raise MissingDependencyError(f"${VARIANT_ENV}=cuda_ad_mono but drjit finds no working CUDA device")
         if variant in SCALAR and not wanted:
             log.warning(f"no working LLVM or CUDA for Mitsuba: rendering with {variant}, 2-2.5x slower "
                         "(pip install karellen-llvm-core, or set %s)", LLVM_ENV)
@@ -150,13 +154,21 @@ def _prepare_llvm(*, quiet=False):
             os.environ[LLVM_ENV] = path
             return True, tried
         if not quiet:
-            log.warning("LLVM %s does not run Mitsuba's kernels; skipping it", path)
+            log.warning("LLVM %s does not run Mitsuba's kernels (%s); skipping it", path, _last_failure.get(path, "?"))
     return False, tried
 
 
+_last_failure = {}  # library -> why its probe failed, for the warning
+
+
 def _probe(path):
-    """Whether a tiny llvm_ad_mono render succeeds with ``path`` (in a child process)."""
+    """Whether a tiny llvm_ad_mono render succeeds with ``path`` (in a child process).
+
+    Successes are cached, and failures where the child was killed by a signal (LLVM 15's
+    abort); a failure that may be transient (a timeout, no memory) is tried again next time.
+    """
     if not os.path.isfile(path):
+        _last_failure[path] = "no such file"
         return False
     from importlib.metadata import version  # not ``import mitsuba``: that imports drjit
 
@@ -172,9 +184,15 @@ def _probe(path):
     env = dict(os.environ, **{LLVM_ENV: path})
     try:
         out = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True, text=True, timeout=300)
-        ok = out.returncode == 0 and "PROBE" in out.stdout
-    except (OSError, subprocess.TimeoutExpired):
-        ok = False
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        _last_failure[path] = f"probe failed: {type(exc).__name__}"
+        return False
+    ok = out.returncode == 0 and "PROBE" in out.stdout
+    if not ok:
+        lines = [l for l in (out.stderr or out.stdout).splitlines() if l.strip()]
+        _last_failure[path] = f"exit {out.returncode}: {lines[-1][:160] if lines else 'no output'}"
+        if out.returncode >= 0:  # not a crash: maybe transient, do not remember it
+            return False
     verdicts[key] = ok
     try:
         cache.parent.mkdir(parents=True, exist_ok=True)

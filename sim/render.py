@@ -2,12 +2,14 @@
 per-pixel ground truth.
 
 Images. Mitsuba's ``path`` integrator (``max_depth`` >= 3: cast shadows and one or more
-interreflections between parts and bin walls are real; Russian roulette only on the
-indirect bounces, :data:`RR_DEPTH`), one emitter per image, a box pixel
+interreflections between parts and bin walls are real), one emitter per image, a box pixel
 filter (a pixel integrates its own square only, so it lines up with the ground truth),
 monochrome radiance in W/(m^2 sr) kept linear as float32. Every image gets its own sampler
 seed, :func:`render_seed`, so noise is independent between images and identical between
-runs.
+runs. Russian roulette starts at depth 2 (:data:`RR_DEPTH`): at ``max_depth`` 3 the path
+integrator's last ray only looks for emitters it could hit, and delta lights cannot be hit,
+so rouletting it costs no light and saves 25% of the time (measured: same median noise);
+at ``max_depth`` 4 (``high``) it also roulettes the second bounce.
 
 Meshes. Each part instance is its own Mitsuba mesh in world coordinates (never Mitsuba
 instancing, whose hits report the shared inner shape). Vertices are split along the part's
@@ -28,7 +30,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from scenes.errors import InputError
-from scenes.transforms import invert_transform
 from sim.backend import mitsuba
 from sim.rig import mitsuba_to_world, quality
 
@@ -37,7 +38,7 @@ log = logging.getLogger(__name__)
 NO_SURFACE = -1  # instance map: the ray hit nothing
 BIN_ID = -2  # instance map: the bin or the ground around it
 GROUND_SIZE = 2.0  # m, side of the ground square under the bin
-RR_DEPTH = 2  # Russian roulette from the first bounce on: 25% faster at 640x480, 64 spp, same median noise
+RR_DEPTH = 2  # see the module docstring: at max_depth 3 it only cuts a ray that cannot add light
 
 
 @dataclass(frozen=True)
@@ -173,13 +174,17 @@ class CameraTruth:
     depth : (H, W) float32
         Metres along the camera z axis; NaN where no surface.
     normals : (H, W, 3) float32
-        Unit shading normals, camera frame, facing the camera; 0 where no surface.
+        Unit shading normals (those the renderer shades with), camera frame, turned to the
+        camera's side of the surface; at the silhouette of a smooth face an interpolated
+        normal can point a few degrees away from the camera. 0 where no surface.
     instances : (H, W) int32
         Instance id, :data:`BIN_ID` for bin and ground, :data:`NO_SURFACE` for none.
     lit : (L, H, W) bool
         Light ``l`` reaches the pixel's surface point and falls on its front side.
     visible_pixels, silhouette_pixels : (N,) int64
-        Per instance id: pixels where it is seen, and pixels of its silhouette alone.
+        Per instance id: pixels where it is seen, and pixels of its silhouette alone, both
+        within the image (a part cut by the image border counts only its pixels inside, as
+        BOP's visible fraction does).
     """
 
     depth: np.ndarray
@@ -216,6 +221,9 @@ class Renderer:
         self.surfaces = tuple(surfaces)
         for cam in self.cameras:
             _check_pinhole(cam)
+        ids = [s.id for s in self.surfaces if s.id >= 0]
+        if len(set(ids)) != len(ids):
+            raise InputError(f"surfaces: instance ids {sorted(ids)}; expected each part instance's id once")
         self._meshes = {}  # key -> mi.Mesh
         self._ids = {}  # key -> instance id
         for k, s in enumerate(self.surfaces):
@@ -274,10 +282,15 @@ class Renderer:
     # -- images ---------------------------------------------------------------
     def image(self, camera_index, light_index, seed):
         """``(H, W) float32``: linear radiance, W/(m^2 sr), of camera ``camera_index`` under
-        light ``light_index``, with sampler seed ``seed``."""
+        light ``light_index``, with sampler seed ``seed`` (the mean of the quality's passes)."""
         scene = self.scene(light_index)
-        img = self.mi.render(scene, sensor=camera_index, seed=int(seed), spp=self.quality.spp)
-        return np.array(img, dtype=np.float32)[..., 0]
+        q = self.quality
+        total = None
+        for k in range(q.passes):
+            pass_seed = int(seed) if k == 0 else int(np.random.SeedSequence([int(seed), k]).generate_state(1)[0])
+            img = np.array(self.mi.render(scene, sensor=camera_index, seed=pass_seed, spp=q.spp), dtype=np.float64)
+            total = img if total is None else total + img
+        return (total[..., 0] / q.passes).astype(np.float32)
 
     # -- ground truth ---------------------------------------------------------
     def ground_truth(self, camera_index):

@@ -21,9 +21,21 @@ from scenes.errors import InputError
 CV_TO_MITSUBA = np.diag([-1.0, -1.0, 1.0, 1.0])  # T_cvcam_mitsubacam: flip x and y
 
 
+SAMPLERS = ("ldsampler", "multijitter", "stratified", "independent")
+
+
 @dataclass(frozen=True)
 class Quality:
-    """How hard to render: image size, samples per pixel and path length."""
+    """How hard to render: image size, samples per pixel and path length.
+
+    An image is the mean of ``passes`` renders of ``spp`` samples per pixel each, with
+    seeds derived from the image's seed. ``spp`` must be a power of 4: Mitsuba's
+    ``ldsampler``, ``multijitter`` and ``stratified`` round other counts (to 64, 35, 36...),
+    and the LLVM backend splits a render into blocks of 16384 samples, so a count that does
+    not divide 16384 leaves pixels whose samples are summed by two threads in a varying
+    order, and images are no longer bitwise reproducible (measured: 36 spp differed between
+    runs, 16 and 64 never did).
+    """
 
     name: str
     width: int
@@ -31,21 +43,40 @@ class Quality:
     spp: int
     max_depth: int
     sampler: str = "ldsampler"
+    passes: int = 1
+
+    def __post_init__(self):
+        if not (isinstance(self.spp, int) and self.spp >= 1 and (self.spp & (self.spp - 1)) == 0
+                and self.spp.bit_length() % 2 == 1):
+            raise InputError(f"quality {self.name!r}: spp {self.spp!r}; expected a power of 4 (1, 4, 16, 64, 256, ...)")
+        if self.sampler not in SAMPLERS:
+            raise InputError(f"quality {self.name!r}: sampler {self.sampler!r}; expected one of {', '.join(SAMPLERS)}")
+        for field in ("width", "height", "max_depth", "passes"):
+            value = getattr(self, field)
+            if not isinstance(value, int) or value < 1:
+                raise InputError(f"quality {self.name!r}: {field} {value!r}; expected a positive integer")
+
+    @property
+    def total_spp(self):
+        return self.spp * self.passes
 
     def to_dict(self):
         return {"name": self.name, "width": self.width, "height": self.height, "spp": self.spp,
-                "max_depth": self.max_depth, "sampler": self.sampler}
+                "max_depth": self.max_depth, "sampler": self.sampler, "passes": self.passes}
 
 
 QUALITIES = {
     "preview": Quality("preview", 160, 120, 16, 3),
+    # the default's size and depth at two passes of 16 multi-jittered samples: below 1%
+    # median noise in two thirds of the default's time (benchmarks/results/render.md)
+    "fast": Quality("fast", 640, 480, 16, 3, "multijitter", passes=2),
     "default": Quality("default", 640, 480, 64, 3),
     "high": Quality("high", 1280, 960, 256, 4),
 }
 
 
 def quality(name):
-    """The preset called ``name`` (``preview``, ``default`` or ``high``)."""
+    """The preset called ``name`` (``preview``, ``fast``, ``default`` or ``high``)."""
     if isinstance(name, Quality):
         return name
     if name not in QUALITIES:

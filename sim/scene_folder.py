@@ -31,13 +31,14 @@ import hashlib
 import io
 import json
 import logging
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from scenes.errors import InputError
-from scenes.files import atomic_write_bytes, atomic_write_json, atomic_write_text, staged_output_dir
+from scenes.files import atomic_write_bytes, atomic_write_text, staged_output_dir
 from scenes.library import load_part
 from scenes.recipe import SceneRecipe
 from sim.rig import Camera, Light, QUALITIES, Quality, build_rig, quality
@@ -168,8 +169,13 @@ def render_scene(recipe, preset="default", *, parts=None, progress=None):
                       np.array([t.visible_fraction[i.id] for t in truths]))
         for i in result.instances
     )
-    info = {"mitsuba": mi.__version__, "variant": variant, "integrator": "path",
+    import drjit
+
+    llvm = os.environ.get("DRJIT_LIBLLVM_PATH") if variant.startswith("llvm") else None
+    info = {"mitsuba": mi.__version__, "drjit": drjit.__version__, "variant": variant,
+            "llvm": os.path.basename(llvm) if llvm else None, "integrator": "path",
             "max_depth": preset.max_depth, "rr_depth": _rr_depth(), "sampler": preset.sampler, "spp": preset.spp,
+            "passes": preset.passes,
             "pixel_filter": "box", "seeds": seeds}
     drop_truth = result.ground_truth()
     drop_truth["parts"] = {name: part.summary() for name, part in parts.items()}
@@ -187,55 +193,62 @@ def write_scene(scene, out):
 
     Returns the folder's Path.
     """
+    with staged_output_dir(out, owned=SCENE_FILES) as stage:
+        write_scene_files(scene, stage)
+    return Path(out)
+
+
+def write_scene_files(scene, stage):
+    """Write the files of ``scene`` into the folder ``stage`` (a staging folder of
+    :func:`scenes.files.staged_output_dir` with ``owned=SCENE_FILES``), ``scene.json`` last."""
     from sim.contact_sheet import contact_sheet, exposure, tone_map
     from sim.preview import encode_png
 
-    with staged_output_dir(out, owned=SCENE_FILES) as stage:
-        files = {}
+    stage = Path(stage)
+    files = {}
 
-        def put(name, data):
-            atomic_write_bytes(stage / name, data)
-            files[name] = hashlib.sha256(data).hexdigest()
+    def put(name, data):
+        atomic_write_bytes(stage / name, data)
+        files[name] = hashlib.sha256(data).hexdigest()
 
-        put("recipe.json", scene.recipe.to_json().encode())
-        put("cameras.json", _json({"cameras": [c.to_dict() for c in scene.cameras]}))
-        put("lights.json", _json({
-            "lights": [l.to_dict() for l in scene.lights],
-            "directions_in_camera": {c.name: [(c.T_cam_world[:3, :3] @ l.direction).tolist() for l in scene.lights]
-                                     for c in scene.cameras},
-        }))
-        put("poses.json", _json({
-            **{k: v for k, v in scene.drop.items() if k != "instances"},
-            "instances": [{
-                "id": i.id, "part": i.part, "T_world_obj": i.T_world_obj.tolist(),
-                "T_cam_obj": {c.name: i.T_cam_obj[k].tolist() for k, c in enumerate(scene.cameras)},
-                "visible_fraction": {c.name: float(i.visible_fraction[k]) for k, c in enumerate(scene.cameras)},
-                "visible_pixels": {c.name: int(t.visible_pixels[i.id]) for c, t in zip(scene.cameras, scene.truths)},
-                "silhouette_pixels": {c.name: int(t.silhouette_pixels[i.id])
-                                      for c, t in zip(scene.cameras, scene.truths)},
-            } for i in scene.instances],
-        }))
-        for c in range(len(scene.cameras)):
-            for l in range(len(scene.lights)):
-                put(f"{image_name(c, l)}.npy", _npy(scene.images[c, l]))
-            t = scene.truths[c]
-            put(f"cam{c}_depth.npy", _npy(t.depth))
-            put(f"cam{c}_normals.npy", _npy(t.normals))
-            put(f"cam{c}_instances.npy", _npy(t.instances))
-            put(f"cam{c}_lit.npy", _npy(t.lit))
-        scale = exposure(scene.images)
-        for c in range(len(scene.cameras)):
-            for l in range(len(scene.lights)):
-                put(f"{image_name(c, l)}.png", encode_png(tone_map(scene.images[c, l], scale)))
-        put("contact_sheet.png", encode_png(contact_sheet(
-            scene.images, scene.truths, camera_names=[c.name for c in scene.cameras],
-            light_names=[l.name for l in scene.lights])))
-        atomic_write_text(stage / "scene.json", json.dumps({
-            "format": FORMAT, "format_version": FORMAT_VERSION, "quality": scene.quality.to_dict(),
-            "renderer": scene.renderer, "instance_count": len(scene.instances), "drop_ok": scene.ok,
-            "files": files,
-        }, indent=2) + "\n")
-    return Path(out)
+    put("recipe.json", scene.recipe.to_json().encode())
+    put("cameras.json", _json({"cameras": [c.to_dict() for c in scene.cameras]}))
+    put("lights.json", _json({
+        "lights": [l.to_dict() for l in scene.lights],
+        "directions_in_camera": {c.name: [(c.T_cam_world[:3, :3] @ l.direction).tolist() for l in scene.lights]
+                                 for c in scene.cameras},
+    }))
+    put("poses.json", _json({
+        **{k: v for k, v in scene.drop.items() if k != "instances"},
+        "instances": [{
+            "id": i.id, "part": i.part, "T_world_obj": i.T_world_obj.tolist(),
+            "T_cam_obj": {c.name: i.T_cam_obj[k].tolist() for k, c in enumerate(scene.cameras)},
+            "visible_fraction": {c.name: float(i.visible_fraction[k]) for k, c in enumerate(scene.cameras)},
+            "visible_pixels": {c.name: int(t.visible_pixels[i.id]) for c, t in zip(scene.cameras, scene.truths)},
+            "silhouette_pixels": {c.name: int(t.silhouette_pixels[i.id])
+                                  for c, t in zip(scene.cameras, scene.truths)},
+        } for i in scene.instances],
+    }))
+    for c in range(len(scene.cameras)):
+        for l in range(len(scene.lights)):
+            put(f"{image_name(c, l)}.npy", _npy(scene.images[c, l]))
+        t = scene.truths[c]
+        put(f"cam{c}_depth.npy", _npy(t.depth))
+        put(f"cam{c}_normals.npy", _npy(t.normals))
+        put(f"cam{c}_instances.npy", _npy(t.instances))
+        put(f"cam{c}_lit.npy", _npy(t.lit))
+    scale = exposure(scene.images)
+    for c in range(len(scene.cameras)):
+        for l in range(len(scene.lights)):
+            put(f"{image_name(c, l)}.png", encode_png(tone_map(scene.images[c, l], scale)))
+    put("contact_sheet.png", encode_png(contact_sheet(
+        scene.images, scene.truths, camera_names=[c.name for c in scene.cameras],
+        light_names=[l.name for l in scene.lights])))
+    atomic_write_text(stage / "scene.json", json.dumps({
+        "format": FORMAT, "format_version": FORMAT_VERSION, "quality": scene.quality.to_dict(),
+        "renderer": scene.renderer, "instance_count": len(scene.instances), "drop_ok": scene.ok,
+        "files": files,
+    }, indent=2) + "\n")
 
 
 def _json(obj):
@@ -263,6 +276,8 @@ def load_scene(path):
         raise InputError(f"{where}: not a folder; expected a scene folder written by binpick scene")
     manifest = _read_json(root, "scene.json", where, missing="no scene.json, so the scene is incomplete "
                           "(interrupted while written) or not a scene folder; expected the output of binpick scene")
+    if not isinstance(manifest, dict):
+        raise InputError(f"{where}/scene.json: a JSON {type(manifest).__name__}; expected the object binpick scene writes")
     if manifest.get("format") != FORMAT or manifest.get("format_version") != FORMAT_VERSION:
         raise InputError(f"{where}/scene.json: format {manifest.get('format')!r} version "
                          f"{manifest.get('format_version')!r}; expected {FORMAT!r} version {FORMAT_VERSION}")
@@ -283,7 +298,7 @@ def load_scene(path):
         blobs[name] = data
     try:
         return _parse(blobs, manifest, where)
-    except (KeyError, TypeError, ValueError, IndexError, UnicodeDecodeError) as exc:
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError, EOFError, RecursionError) as exc:
         raise InputError(f"{where}: malformed scene files ({type(exc).__name__}: {exc}); "
                          "expected the output of binpick scene") from None
 
@@ -295,7 +310,7 @@ def _parse(blobs, manifest, where):
     q = manifest.get("quality", {})
     try:
         preset = Quality(**q)
-    except TypeError:
+    except (TypeError, InputError):
         raise InputError(f"{where}/scene.json: quality {q!r}; expected one like {QUALITIES['default'].to_dict()}") from None
     cams_doc, lights_doc, poses = (json.loads(blobs[n]) for n in ("cameras.json", "lights.json", "poses.json"))
     cameras = tuple(Camera.from_dict(d, name=f"{where}/cameras.json[{k}]") for k, d in enumerate(cams_doc["cameras"]))
@@ -330,15 +345,15 @@ def _read_json(root, name, where, *, missing):
         return json.loads((root / name).read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise InputError(f"{where}: {missing}") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (OSError, ValueError, RecursionError) as exc:  # UnicodeDecodeError and JSONDecodeError are ValueErrors
         raise InputError(f"{where}/{name}: unreadable ({exc}); expected JSON written by binpick scene") from None
 
 
 def _array(blobs, name, where, shape, dtype):
     try:
         a = np.load(io.BytesIO(blobs[name]), allow_pickle=False)
-    except ValueError as exc:
-        raise InputError(f"{where}/{name}: not a .npy array ({exc})") from None
+    except (ValueError, EOFError, OSError) as exc:
+        raise InputError(f"{where}/{name}: not a .npy array ({exc or type(exc).__name__})") from None
     if a.shape != shape or a.dtype != dtype:
         raise InputError(f"{where}/{name}: {a.dtype} array of shape {a.shape}; expected {np.dtype(dtype)} {shape}")
     return a

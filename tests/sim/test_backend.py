@@ -1,5 +1,6 @@
 """Mitsuba's variant and LLVM: chosen safely, never aborting the process."""
 
+import glob
 import os
 import subprocess
 import sys
@@ -37,10 +38,11 @@ def test_a_bad_llvm_is_rejected_without_killing_the_process(tmp_path, monkeypatc
         assert backend._probe(LLVM15) is False
 
 
-def test_default_choice_is_llvm_ad_mono():
+def test_default_choice_is_llvm_ad_mono_or_cuda():
     out = run_python("from sim.backend import mitsuba; print('VARIANT', mitsuba()[1])")
     assert out.returncode == 0, out.stderr
-    assert "VARIANT llvm_ad_mono" in out.stdout
+    expected = "cuda_ad_mono" if glob.glob("/dev/nvidia[0-9]*") else "llvm_ad_mono"
+    assert f"VARIANT {expected}" in out.stdout
 
 
 @pytest.mark.skipif(not os.path.exists(LLVM15), reason="no system LLVM 15 here")
@@ -53,16 +55,16 @@ def test_a_user_llvm_that_aborts_falls_back_to_scalar_with_a_warning(tmp_path):
     assert "does not run Mitsuba's kernels" in out.stderr and "rendering with scalar_rgb" in out.stderr
 
 
-@pytest.mark.parametrize("env, message", [
-    ({backend.VARIANT_ENV: "gpu_fast"}, "$BINPICK_MITSUBA_VARIANT='gpu_fast'; expected one of"),
-    ({backend.VARIANT_ENV: "llvm_ad_mono", backend.LLVM_ENV: "/nonexistent/libLLVM.so"},
-     "no working LLVM >= 16 was found"),
+@pytest.mark.parametrize("env, code, message", [
+    ({backend.VARIANT_ENV: "gpu_fast"}, 2, "$BINPICK_MITSUBA_VARIANT='gpu_fast'; expected one of"),
+    ({backend.VARIANT_ENV: "llvm_ad_mono", backend.LLVM_ENV: "/nonexistent/libLLVM.so"}, 1,
+     "no working LLVM >= 16 was found (tried: /nonexistent/libLLVM.so"),
 ])
-def test_bad_overrides_give_one_line_errors(tmp_path, env, message):
+def test_bad_overrides_give_one_line_errors(tmp_path, env, code, message):
     out = subprocess.run([sys.executable, "-m", "binpick", "scene", "--count", "2", "--quality", "preview",
                           "--out", str(tmp_path / "s")], capture_output=True, text=True, timeout=300,
                          env={**os.environ, **env, "BINPICK_CACHE_DIR": str(tmp_path)})
-    assert out.returncode == 1
+    assert out.returncode == code
     assert message in out.stderr and len(out.stderr.strip().splitlines()) == 1, out.stderr
     assert not (tmp_path / "s").exists()
 
@@ -72,3 +74,41 @@ def test_scalar_variant_on_request():
                      BINPICK_MITSUBA_VARIANT="scalar_rgb")
     assert out.returncode == 0, out.stderr
     assert "VARIANT scalar_rgb scalar_rgb" in out.stdout
+
+
+SCALAR_SCRIPT = """
+import numpy as np, trimesh
+from sim.render import Material, Renderer, Surface
+from sim.rig import Camera, Light, Quality, intrinsics, look_at
+plane = trimesh.Trimesh(np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], float) * 0.3,
+                        [[0, 1, 2], [0, 2, 3]], process=False)
+ball = trimesh.creation.icosphere(subdivisions=2, radius=0.03)
+v = np.asarray(ball.vertices)
+surfaces = [Surface(0, v + [0.02, 0, 0.03], np.asarray(ball.faces), v / np.linalg.norm(v, axis=1, keepdims=True),
+                    Material()),
+            Surface(-2, np.asarray(plane.vertices), np.asarray(plane.faces), np.tile([0.0, 0, 1], (4, 1)), Material())]
+cam = Camera("c", 32, 24, intrinsics(32, 24, 30.0), look_at((0, 0, 0.6), (0, 0, 0)))
+s = np.array([0.5, 0.0, 1.0]) / np.sqrt(1.25)
+r = Renderer(surfaces, [cam], [Light("l", "directional", s, 1.0)], Quality("t", 32, 24, 64, 3))
+gt = r.ground_truth(0)
+np.savez(OUT, image=r.image(0, 0, 1), depth=gt.depth, normals=gt.normals, instances=gt.instances, lit=gt.lit,
+         visible=gt.visible_pixels, silhouette=gt.silhouette_pixels)
+"""
+
+
+def test_the_scalar_fallback_renders_the_same_scene(tmp_path):
+    import numpy as np
+
+    results = {}
+    for variant in ("scalar_rgb", "llvm_ad_mono"):
+        out = tmp_path / f"{variant}.npz"
+        proc = run_python(f"OUT = {str(out)!r}\n" + SCALAR_SCRIPT, BINPICK_MITSUBA_VARIANT=variant)
+        assert proc.returncode == 0, proc.stderr
+        results[variant] = np.load(out)
+    a, b = results["scalar_rgb"], results["llvm_ad_mono"]
+    assert np.array_equal(a["instances"], b["instances"]) and np.array_equal(a["lit"], b["lit"])
+    assert np.array_equal(a["visible"], b["visible"]) and np.array_equal(a["silhouette"], b["silhouette"])
+    assert np.allclose(a["depth"], b["depth"], atol=1e-6, equal_nan=True)
+    assert np.allclose(a["normals"], b["normals"], atol=1e-5)
+    lit = b["lit"][0] & (b["instances"] >= 0)
+    assert np.median(np.abs(a["image"][lit] / b["image"][lit] - 1)) < 0.02  # same radiance up to noise

@@ -170,14 +170,37 @@ def test_model_points_through_T_cam_obj_and_K_land_on_their_instance(pile):
     assert checked >= 8
 
 
-def test_visible_fractions_are_exact_counts(pile):
+def rasterise(tris, width, height):
+    """``(H, W) bool``: pixel centres (integer coordinates) inside any of ``tris`` ((T, 3, 2))."""
+    mask = np.zeros((height, width), dtype=bool)
+    for t in tris:
+        u0, v0 = np.maximum(np.ceil(t.min(axis=0)).astype(int), 0)
+        u1, v1 = np.minimum(np.floor(t.max(axis=0)).astype(int), [width - 1, height - 1])
+        if u1 < u0 or v1 < v0:
+            continue
+        v, u = np.mgrid[v0:v1 + 1, u0:u1 + 1]
+        p = np.stack([u, v], axis=-1).astype(np.float64)
+        d = [t[(k + 1) % 3] - t[k] for k in range(3)]
+        e = [d[k][0] * (p[..., 1] - t[k][1]) - d[k][1] * (p[..., 0] - t[k][0]) for k in range(3)]  # 2D cross
+        inside = ((e[0] >= 0) & (e[1] >= 0) & (e[2] >= 0)) | ((e[0] <= 0) & (e[1] <= 0) & (e[2] <= 0))
+        mask[v0:v1 + 1, u0:u1 + 1] |= inside
+    return mask
+
+
+def test_silhouettes_match_a_rasterisation_of_the_projected_mesh(pile):
     recipe, r, truths, result, parts = pile
-    for gt in truths:
+    mesh = parts["holed_block"].mesh
+    checked = 0
+    for c, (cam, gt) in enumerate(zip(r.cameras, truths)):
         assert (gt.visible_pixels <= gt.silhouette_pixels).all()
-        counts = np.bincount(gt.instances[gt.instances >= 0], minlength=len(result.instances))
-        assert np.array_equal(counts, gt.visible_pixels)
-        assert ((gt.visible_fraction > 0) & (gt.visible_fraction <= 1)).all()
         assert set(np.unique(gt.instances)) <= set(range(len(result.instances))) | {BIN_ID, NO_SURFACE}
+        for inst in result.instances:
+            # an independent silhouette: the projected triangles' pixel centres, in numpy
+            uv, _ = cam.project(mesh.vertices @ inst.T_world_obj[:3, :3].T + inst.T_world_obj[:3, 3])
+            area = int(rasterise(uv[np.asarray(mesh.faces)], cam.width, cam.height).sum())
+            assert abs(gt.silhouette_pixels[inst.id] - area) <= max(2, 0.01 * area), (c, inst.id)
+            checked += area > 100
+    assert checked >= 8
 
 
 def test_half_covered_plate_is_half_visible():
@@ -227,6 +250,32 @@ def test_same_seed_is_bitwise_equal_and_seeds_give_independent_noise(pile):
     assert abs(np.corrcoef(noise1, noise2)[0, 1]) < 0.1
 
 
+def test_multi_pass_images_are_reproducible_and_less_noisy(pile):
+    recipe, r, truths, result, parts = pile
+    surfaces, cams, lights = r.surfaces, r.cameras, r.lights
+    one = Renderer(surfaces, cams, lights, Quality("mj", 160, 120, 16, 3, "multijitter"))
+    two = Renderer(surfaces, cams, lights, Quality("mj2", 160, 120, 16, 3, "multijitter", passes=2))
+    a, b = two.image(0, 1, 5), two.image(0, 1, 5)
+    assert np.array_equal(a, b)
+    mask = truths[0].lit[1] & (truths[0].instances >= 0)
+    noise1 = np.median(np.abs(one.image(0, 1, 5) - one.image(0, 1, 6))[mask])
+    noise2 = np.median(np.abs(a - two.image(0, 1, 6))[mask])
+    assert 0.3 < noise2 / noise1 < 0.85  # two independent passes: about 1/sqrt(2) of one pass's noise or less
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"spp": 36}, "spp 36; expected a power of 4"),
+    ({"spp": 32}, "spp 32; expected a power of 4"),
+    ({"sampler": "sobol"}, "sampler 'sobol'; expected one of"),
+    ({"passes": 0}, "passes 0; expected a positive integer"),
+])
+def test_quality_refuses_what_would_round_or_break_determinism(kwargs, message):
+    from scenes.errors import InputError
+
+    with pytest.raises(InputError, match=message):
+        Quality(**{"name": "q", "width": 64, "height": 48, "spp": 16, "max_depth": 3, **kwargs})
+
+
 def test_images_are_bitwise_equal_across_processes(pile, tmp_path):
     import hashlib
     import subprocess
@@ -272,3 +321,38 @@ def test_a_camera_with_an_offset_principal_point_is_refused():
     K[0, 2] += 5
     with pytest.raises(InputError, match="centred principal point"):
         Renderer([plane()], [Camera("odd", cam.width, cam.height, K, cam.T_world_cam)], [sun(0.0)], SMALL)
+
+
+def test_rough_aluminium_reflects_towards_the_mirror_direction():
+    metal = plane(albedo=0.5)
+    metal = Surface(metal.id, metal.vertices, metal.faces, metal.normals, Material("roughconductor", roughness=0.1))
+    cam = camera(size=(96, 72), fov=60)
+    r = Renderer([metal], [cam], [sun(0.0, 0.0, 1.0)], SMALL)  # light straight down, camera straight down
+    img = r.image(0, 0, seed=1)
+    assert np.isfinite(img).all() and (img >= 0).all()
+    assert img[36, 48] > 3 * 0.5 / math.pi  # the highlight below the camera outshines a white diffuse face
+    assert img[36, 48] > 5 * img[0, 0]  # and fades off the mirror direction
+
+
+def test_point_light_rig_renders_and_shadows():
+    from scenes.recipe import PartCount, RigSpec, SceneRecipe
+    from sim.scene_folder import render_scene
+
+    recipe = SceneRecipe(parts=(PartCount("holed_block", 3),), seed=4, rig=RigSpec(light_kind="point"))
+    scene = render_scene(recipe, "preview")
+    assert all(light.kind == "point" for light in scene.lights)
+    for c, truth in enumerate(scene.truths):
+        for l in range(3):
+            lit = truth.lit[l] & (truth.instances >= 0)
+            assert lit.any()
+            # lit part pixels are brighter than unlit ones
+            unlit = ~truth.lit[l] & (truth.instances >= 0)
+            assert np.median(scene.images[c, l][lit]) > 3 * np.median(scene.images[c, l][unlit])
+
+
+def test_duplicate_instance_ids_are_refused():
+    from scenes.errors import InputError
+
+    a = sphere(1, np.zeros(3), 0.02)
+    with pytest.raises(InputError, match="expected each part instance's id once"):
+        Renderer([a, a, plane()], [camera()], [sun(0.0)], SMALL)

@@ -73,6 +73,8 @@ def test_camera_and_light_round_trip_json():
     ({"camera_height": 0.12}, "recipe.rig.camera_height: 0.12 m; expected at least 5 cm above"),
     ({"light_azimuths_deg": [0, 120]}, "recipe.rig.light_azimuths_deg"),
     ({"fov": 30}, "unknown key 'fov'"),
+    ({"light_zenith_deg": 0}, "nearly coplanar"),
+    ({"light_azimuths_deg": [0, 0, 240]}, "nearly coplanar"),
 ])
 def test_bad_rigs_are_refused_by_field(rig, message):
     with pytest.raises(InputError, match=message.replace("(", r"\(").replace(")", r"\)").replace(".", r"\.")):
@@ -81,5 +83,5 @@ def test_bad_rigs_are_refused_by_field(rig, message):
 
 def test_unknown_quality_is_refused():
     assert quality("preview").width == 160
-    with pytest.raises(InputError, match="--quality 'ultra'; expected one of preview, default, high"):
+    with pytest.raises(InputError, match="--quality 'ultra'; expected one of preview, fast, default, high"):
         quality("ultra")

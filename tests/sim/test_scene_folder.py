@@ -3,6 +3,7 @@
 import hashlib
 import json
 import shutil
+from pathlib import Path
 import subprocess
 import sys
 
@@ -30,8 +31,10 @@ def test_folder_holds_the_documented_files(folder):
     assert sorted(p.name for p in folder.iterdir()) == sorted(SCENE_FILES)
     manifest = json.loads((folder / "scene.json").read_text())
     assert manifest["quality"] == {"name": "preview", "width": 160, "height": 120, "spp": 16, "max_depth": 3,
-                                   "sampler": "ldsampler"}
-    assert manifest["renderer"]["variant"] == "llvm_ad_mono" and manifest["renderer"]["integrator"] == "path"
+                                   "sampler": "ldsampler", "passes": 1}
+    from sim.backend import mitsuba
+
+    assert manifest["renderer"]["variant"] == mitsuba()[1] and manifest["renderer"]["integrator"] == "path"
     assert len({s for row in manifest["renderer"]["seeds"] for s in row}) == 6
     assert np.load(folder / "cam0_light0.npy").dtype == np.float32
     assert (folder / "contact_sheet.png").read_bytes()[:4] == b"\x89PNG"
@@ -127,3 +130,47 @@ def test_an_interrupted_write_leaves_nothing_or_the_old_scene(scene, folder, tmp
         write_scene(scene, old)
     assert {p.name: p.read_bytes() for p in old.iterdir()} == before
     load_scene(old)
+
+
+def test_a_rewrite_interrupted_midway_never_looks_complete(scene, folder, tmp_path, monkeypatch):
+    import os
+
+    import scenes.files
+
+    old = _copy(folder, tmp_path)
+    real_replace, calls = os.replace, []
+
+    def failing_replace(src, dst):
+        if Path(dst).parent == old:  # moving a staged file into place (not a write inside the stage)
+            calls.append(dst)
+            if len(calls) > 5:
+                raise KeyboardInterrupt
+        real_replace(src, dst)
+
+    monkeypatch.setattr(scenes.files.os, "replace", failing_replace)
+    with pytest.raises(KeyboardInterrupt):
+        write_scene(scene, old)
+    assert len(calls) == 6 and not (old / "scene.json").exists()
+    with pytest.raises(InputError, match="no scene.json, so the scene is incomplete"):
+        load_scene(old)
+
+
+@pytest.mark.parametrize("content, message", [
+    (b"[]", "a JSON list; expected the object binpick scene writes"),
+    (b"[" * 100000, "scene.json: unreadable"),
+])
+def test_odd_manifests_are_one_line_errors(folder, tmp_path, content, message):
+    broken = _copy(folder, tmp_path)
+    (broken / "scene.json").write_bytes(content)
+    with pytest.raises(InputError, match=message):
+        load_scene(broken)
+
+
+def test_an_empty_array_file_is_refused(folder, tmp_path):
+    broken = _copy(folder, tmp_path)
+    (broken / "cam0_lit.npy").write_bytes(b"")
+    manifest = json.loads((broken / "scene.json").read_text())
+    manifest["files"]["cam0_lit.npy"] = hashlib.sha256(b"").hexdigest()
+    (broken / "scene.json").write_text(json.dumps(manifest))
+    with pytest.raises(InputError, match="cam0_lit.npy: not a .npy array"):
+        load_scene(broken)
