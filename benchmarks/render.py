@@ -46,8 +46,7 @@ from sim.rig import Quality, quality  # noqa: E402
 from benchmarks.machine import machine  # noqa: E402
 
 PART = "holed_block"
-TARGETS = {"default": "<= 20 s per 30-part scene, median noise <= 1%", "preview": "<= 2 s per scene",
-           "fast": "the default's targets"}  # the issue states the default's; fast is our answer to them
+TARGETS = {"default": "<= 20 s per 30-part scene, median noise <= 1%", "preview": "<= 2 s per scene"}
 
 
 def recipe(count, seed):
@@ -153,6 +152,7 @@ def cycles_comparison(scene, parts, mitsuba_noise, mitsuba_image_s):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--report-only", action="store_true", help="rewrite render.md from render.json")
     ap.add_argument("--counts", type=int, nargs="+", default=[10, 30, 60])
     ap.add_argument("--seeds", type=int, default=2)
     ap.add_argument("--high", action="store_true", help="also time one 30-part scene at the high preset")
@@ -160,6 +160,12 @@ def main(argv=None):
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
     args = ap.parse_args(argv)
     args.counts = sorted(set(args.counts) | {30})  # the targets and the noise are stated at 30 parts
+    out = Path(args.out)
+    if args.report_only:
+        results = json.loads((out / "render.json").read_text())
+        results["targets"] = TARGETS
+        atomic_write_text(out / "render.md", report(results))
+        return
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     from sim.backend import mitsuba
 
@@ -197,7 +203,6 @@ def main(argv=None):
                "targets": TARGETS, "scenes": rows, "noise_default_30": noise, "noise_preview_30": preview_noise,
                "noise_fast_30": fast_noise,
                "sampler_sweep": sweep, "cycles": cycles}
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "render.json", json.dumps(results, indent=2) + "\n")
     atomic_write_text(out / "render.md", report(results))

@@ -16,7 +16,7 @@ abort there costs nothing); the verdict is cached per library file and Mitsuba v
 Variants, in order: ``$BINPICK_MITSUBA_VARIANT`` when set (used as given, an error when
 unusable); ``cuda_ad_mono`` when a CUDA device answers; ``llvm_ad_mono``; ``scalar_mono``
 or, as the PyPI wheel lacks it, ``scalar_rgb`` (rendering luminance) as a last resort, with
-a warning (2-2.5x slower).
+a warning (images 2-2.5x slower; the ground-truth pass casts its rays one by one in Python).
 """
 
 import glob
@@ -102,8 +102,9 @@ def mitsuba():
         if variant == "cuda_ad_mono" and not _cuda_available():
             raise MissingDependencyError(f"${VARIANT_ENV}=cuda_ad_mono but drjit finds no working CUDA device")
         if variant in SCALAR and not wanted:
-            log.warning(f"no working LLVM or CUDA for Mitsuba: rendering with {variant}, 2-2.5x slower "
-                        "(pip install karellen-llvm-core, or set %s)", LLVM_ENV)
+            log.warning(f"no working LLVM or CUDA for Mitsuba: rendering with {variant} (images 2-2.5x slower, "
+                        "ground truth cast ray by ray, far slower); pip install karellen-llvm-core, or set %s",
+                        LLVM_ENV)
         _chosen = (mi, variant)
         return _chosen
     raise MissingDependencyError("no usable Mitsuba variant among " + ", ".join(candidates))

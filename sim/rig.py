@@ -67,8 +67,8 @@ class Quality:
 
 QUALITIES = {
     "preview": Quality("preview", 160, 120, 16, 3),
-    # the default's size and depth at two passes of 16 multi-jittered samples: below 1%
-    # median noise in two thirds of the default's time (benchmarks/results/render.md)
+    # the default's size and depth at two passes of 16 multi-jittered samples: 14 s per
+    # 30-part scene at 1.03% median noise, against 25 s and 0.58% (benchmarks/results/render.md)
     "fast": Quality("fast", 640, 480, 16, 3, "multijitter", passes=2),
     "default": Quality("default", 640, 480, 64, 3),
     "high": Quality("high", 1280, 960, 256, 4),
