@@ -1,0 +1,124 @@
+"""The needle map: surface orientation and albedo from three images by photometric stereo.
+
+Woodham's three-light photometric stereo. Under a distant light ``k`` of irradiance ``E_k``
+from the unit direction ``s_k`` (towards the light), a Lambertian surface of albedo ``rho``
+and unit normal ``n`` has radiance ``I_k = rho E_k / pi * (n . s_k)`` where the light reaches
+it. With three lights in independent directions, ``g = rho n`` solves the 3x3 system
+``S g = pi I / E`` (rows of ``S`` are the ``s_k``), so ``rho = |g|`` and ``n = g / rho``.
+
+A pixel is solved only where the equations hold: every image is bright enough to be lit
+(``min_radiance``: a shadow gets interreflected light only, far dimmer than direct light),
+the normal found faces the camera and every light (``max_incidence_deg``), and the albedo
+is plausible. The binary map of the paper is the mask of solved pixels.
+
+Shadows are not black: light bounced off lit faces reaches them. Measured on the 28-part
+``mixed`` recipe at ``default`` quality (camera 0): with ``min_radiance`` 0.02, 99.8% of the
+part pixels truly lit by all three lights were solved, but 35% of the pixels solved lay in
+such a shadow; 0.08 (the default): 96.8% and 17%; 0.12: 88% and 4%. The same interreflected
+light biases the normals of lit pixels: median error 4.8 deg there, against under 1 deg for
+a sphere over a black floor (``tests/vision/test_needle.py``).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from scenes.errors import InputError
+
+
+@dataclass(frozen=True, eq=False)
+class NeedleMap:
+    """Orientation and albedo per pixel, in the camera frame (OpenCV: x right, y down, z forward).
+
+    Attributes
+    ----------
+    normals : (H, W, 3) float32
+        Unit normals pointing out of the surface (towards the camera: negative z); 0 where
+        not solved.
+    albedo : (H, W) float32
+        Lambertian reflectance; NaN where not solved.
+    solved : (H, W) bool
+        The binary map: where the orientation was determined.
+    """
+
+    normals: np.ndarray
+    albedo: np.ndarray
+    solved: np.ndarray
+
+
+def photometric_stereo(images, light_dirs, irradiance, *, min_radiance=0.08, max_incidence_deg=85.0,
+                       albedo_range=(0.02, 1.2)):
+    """Woodham's photometric stereo with three distant lights.
+
+    Parameters
+    ----------
+    images : (3, H, W) float
+        Linear radiance, W/(m^2 sr), one image per light (``sim`` images of one camera).
+    light_dirs : (3, 3) float
+        Row ``k``: unit vector towards light ``k``, in the camera frame.
+    irradiance : (3,) float
+        W/m^2 of each light on a surface square to it.
+    min_radiance : float
+        W/(m^2 sr) per unit irradiance over pi, i.e. the least ``pi I_k / E_k`` (albedo times
+        cosine) counted as lit; a darker pixel under any light is not solved.
+    max_incidence_deg : float
+        Largest angle between the normal found and a light, or the viewing direction.
+    albedo_range : (2,) float
+        Albedo outside it means the pixel broke the model (an interreflection hot spot, a
+        shadow edge); it is not solved.
+
+    Returns
+    -------
+    NeedleMap
+    """
+    I = _as_images(images)
+    S = _as_lights(light_dirs, I.shape[0])
+    E = np.asarray(irradiance, dtype=np.float64).reshape(-1)
+    if E.shape != (I.shape[0],) or not np.isfinite(E).all() or (E <= 0).any():
+        raise InputError(f"irradiance: {np.asarray(irradiance).tolist()!r}; expected {I.shape[0]} positive W/m^2")
+    det = np.linalg.det(S)
+    if abs(det) < 1e-3:
+        raise InputError(f"light_dirs: determinant {det:.3g}; expected three independent directions")
+    L, H, W = I.shape
+    shaded = np.pi * I.reshape(L, -1) / E[:, None]  # rho * cos per light, (3, H*W)
+    g = np.linalg.solve(S, shaded).T  # (H*W, 3): rho * n
+    rho = np.linalg.norm(g, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = g / rho[:, None]
+    cos_min = np.cos(np.radians(max_incidence_deg))
+    ok = (shaded >= min_radiance).all(axis=0)
+    ok &= (n @ S.T >= cos_min).all(axis=1)  # faces every light it is lit by
+    ok &= -n[:, 2] >= cos_min  # faces the camera (its z points away from the camera)
+    ok &= (rho >= albedo_range[0]) & (rho <= albedo_range[1])
+    normals = np.where(ok[:, None], n, 0.0).astype(np.float32).reshape(H, W, 3)
+    albedo = np.where(ok, rho, np.nan).astype(np.float32).reshape(H, W)
+    return NeedleMap(normals, albedo, ok.reshape(H, W))
+
+
+def _as_images(images):
+    I = np.asarray(images)
+    if I.ndim != 3 or I.shape[0] != 3:
+        raise InputError(f"images: shape {I.shape}; expected (3, H, W), one linear image per light")
+    if not np.issubdtype(I.dtype, np.floating):
+        raise InputError(f"images: dtype {I.dtype}; expected linear float radiance (not 8-bit display images)")
+    I = I.astype(np.float64)
+    if not np.isfinite(I).all():
+        raise InputError(f"images: {int((~np.isfinite(I)).sum())} non-finite values; expected finite radiance")
+    if (I < 0).any():
+        raise InputError(f"images: {int((I < 0).sum())} negative values; expected radiance >= 0")
+    return I
+
+
+def _as_lights(light_dirs, count):
+    S = np.asarray(light_dirs, dtype=np.float64)
+    if S.shape != (count, 3):
+        raise InputError(f"light_dirs: shape {S.shape}; expected ({count}, 3), one direction per image")
+    if not np.isfinite(S).all() or not np.allclose(np.linalg.norm(S, axis=1), 1.0, atol=1e-6):
+        raise InputError(f"light_dirs: {S.tolist()!r}; expected finite unit vectors")
+    return S
+
+
+def angular_error_deg(normals, truth):
+    """``(N,) float64`` angle between corresponding unit normals ((N, 3) each), degrees."""
+    a, b = np.asarray(normals, dtype=np.float64), np.asarray(truth, dtype=np.float64)
+    return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", a, b), -1.0, 1.0)))
