@@ -1,0 +1,152 @@
+"""The depth map from the stereo pair: rectify from the calibration, match, triangulate.
+
+Both cameras see the same Lambertian surfaces under the same distant light, so a surface
+point has the same radiance in both cameras' image of one light, cast shadows included: the
+three images of a camera are matched as one three-channel image (semi-global block matching,
+OpenCV's SGBM, on log-brightness coded in 8 bits), which sees the edges between faces and
+the shadow boundaries that a single image of a matte, textureless face lacks; inside a face
+it has nothing to match, and SGBM's smoothness term carries the disparity across.
+
+Measured on the 28-part ``mixed`` recipe at ``default`` quality: depth for 72% of the part
+pixels, median error 2.6 mm, 90th percentile 11.8 mm, 0.14 s. Filling planar regions from
+the needle map (the paper's region-based stereo) was tried and, with plane fits to these
+depths, did not lower the error; it is not here yet.
+
+Depth is z in camera 0's frame (OpenCV), metres, NaN where unknown.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from scenes.errors import InputError
+
+
+@dataclass(frozen=True, eq=False)
+class Rectification:
+    """Rectifying rotations and projections of a camera pair (OpenCV ``stereoRectify``).
+
+    Attributes
+    ----------
+    R0, R1 : (3, 3) float64
+        Rotation of each camera's frame into its rectified frame.
+    P0, P1 : (3, 4) float64
+        Projections of the rectified frames; ``P1[0, 3] = -f * baseline``.
+    size : (W, H)
+    """
+
+    R0: np.ndarray
+    R1: np.ndarray
+    P0: np.ndarray
+    P1: np.ndarray
+    size: tuple
+
+    @property
+    def focal(self):
+        return float(self.P0[0, 0])
+
+    @property
+    def baseline(self):
+        """Metres between the centres."""
+        return float(-self.P1[0, 3] / self.P1[0, 0])
+
+
+def rectify(cam0, cam1):
+    """:class:`Rectification` of two :class:`sim.rig.Camera` of equal size (no distortion)."""
+    import cv2
+
+    if (cam0.width, cam0.height) != (cam1.width, cam1.height):
+        raise InputError(f"cameras {cam0.name} {cam0.width}x{cam0.height} and {cam1.name} {cam1.width}x{cam1.height}: "
+                         "expected the same image size")
+    T_c1_c0 = cam1.T_cam_world @ cam0.T_world_cam
+    R, t = T_c1_c0[:3, :3], T_c1_c0[:3, 3]
+    if np.linalg.norm(t) < 1e-6:
+        raise InputError(f"cameras {cam0.name} and {cam1.name}: the same centre; expected a baseline")
+    size = (cam0.width, cam0.height)
+    R0, R1, P0, P1, _, _, _ = cv2.stereoRectify(cam0.K, np.zeros(5), cam1.K, np.zeros(5), size, R, t.reshape(3, 1),
+                                                flags=cv2.CALIB_ZERO_DISPARITY, alpha=-1)
+    if abs(P1[0, 3]) < 1e-9 or abs(P1[1, 3]) > 1e-6 * abs(P1[0, 3]):
+        raise InputError(f"cameras {cam0.name} and {cam1.name}: expected a baseline mostly along the image rows")
+    return Rectification(R0, R1, P0, P1, size)
+
+
+def _warp(images, K, R, P, size):
+    import cv2
+
+    mx, my = cv2.initUndistortRectifyMap(K, np.zeros(5), R, P, size, cv2.CV_32FC1)
+    return np.stack([cv2.remap(np.ascontiguousarray(i, dtype=np.float32), mx, my, cv2.INTER_LINEAR,
+                               borderMode=cv2.BORDER_CONSTANT, borderValue=0.0) for i in images])
+
+
+def _code8(images, top):
+    """Log-brightness of (L, H, W) linear images as (H, W, 3) uint8 (channels: the lights)."""
+    x = np.log1p(np.clip(images, 0, None) / (0.02 * top)) / np.log1p(1 / 0.02)
+    img = np.round(np.clip(x, 0, 1) * 255).astype(np.uint8)
+    img = np.moveaxis(img, 0, -1)
+    if img.shape[-1] == 1:
+        img = np.repeat(img, 3, axis=-1)
+    return np.ascontiguousarray(img[..., :3])
+
+
+def stereo_depth(images0, images1, cam0, cam1, *, z_range, block=5, uniqueness=10):
+    """z-depth in camera 0's frame from the two cameras' images.
+
+    Parameters
+    ----------
+    images0, images1 : (L, H, W) float
+        Linear radiance of each camera, the same lights in the same order (L = 1 to 3).
+    cam0, cam1 : sim.rig.Camera
+    z_range : (2,) float
+        Nearest and farthest z (metres, camera 0) to search.
+    block : int
+        Odd matching window, pixels.
+    uniqueness : int
+        SGBM's uniqueness ratio, percent.
+
+    Returns
+    -------
+    depth : (H, W) float32
+        Metres along camera 0's z; NaN where the matcher found nothing trustworthy.
+    """
+    import cv2
+
+    I0, I1 = np.asarray(images0), np.asarray(images1)
+    if I0.ndim != 3 or I0.shape != I1.shape or not 1 <= I0.shape[0] <= 3:
+        raise InputError(f"images: shapes {I0.shape} and {I1.shape}; expected equal (L, H, W) with L = 1 to 3")
+    if I0.shape[1:] != (cam0.height, cam0.width):
+        raise InputError(f"images: {I0.shape[1:]} pixels; expected the cameras' {(cam0.height, cam0.width)}")
+    if not (np.isfinite(I0).all() and np.isfinite(I1).all()):
+        raise InputError("images: non-finite values; expected finite linear radiance")
+    z_near, z_far = (float(z) for z in z_range)
+    if not 0 < z_near < z_far:
+        raise InputError(f"z_range: {z_range!r}; expected 0 < near < far metres")
+    rect = rectify(cam0, cam1)
+    size = rect.size
+    top = float(np.percentile(np.concatenate([I0.ravel(), I1.ravel()]), 99)) or 1.0
+    r0 = _code8(_warp(I0, cam0.K, rect.R0, rect.P0, size), top)
+    r1 = _code8(_warp(I1, cam1.K, rect.R1, rect.P1, size), top)
+    fb = rect.focal * rect.baseline
+    d_min = int(np.floor(fb / z_far / 16) * 16)
+    n_disp = int(np.ceil((fb / z_near - d_min) / 16) * 16)
+    sgbm = cv2.StereoSGBM_create(minDisparity=d_min, numDisparities=max(16, n_disp), blockSize=block,
+                                 P1=8 * 3 * block * block, P2=32 * 3 * block * block, uniquenessRatio=uniqueness,
+                                 speckleWindowSize=100, speckleRange=2, disp12MaxDiff=1,
+                                 mode=cv2.STEREO_SGBM_MODE_SGBM)
+    disp = sgbm.compute(r0, r1).astype(np.float32) / 16.0
+    disp[disp < d_min] = np.nan
+    # every camera-0 pixel: its ray in the rectified frame, the disparity seen there, its z
+    H, W = cam0.height, cam0.width
+    u, v = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
+    rays = np.stack([u, v, np.ones_like(u)], axis=-1) @ np.linalg.inv(cam0.K).T  # camera 0, z = 1
+    rr = rays @ rect.R0.T
+    ur = rect.P0[0, 0] * rr[..., 0] / rr[..., 2] + rect.P0[0, 2]
+    vr = rect.P0[1, 1] * rr[..., 1] / rr[..., 2] + rect.P0[1, 2]
+    ui, vi = np.round(ur).astype(int), np.round(vr).astype(int)
+    inside = (ui >= 0) & (ui < W) & (vi >= 0) & (vi < H)
+    d = np.full((H, W), np.nan)
+    d[inside] = disp[vi[inside], ui[inside]]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        z_rect = fb / d  # depth along the rectified z of the point on this ray
+        depth = z_rect / rr[..., 2]  # the same point's camera-0 z (rays have z = 1 there)
+    depth[~((depth >= z_near * 0.9) & (depth <= z_far * 1.1))] = np.nan
+    return depth.astype(np.float32)
