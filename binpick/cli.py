@@ -93,6 +93,13 @@ def build_parser():
                         "high: 1280x960, 256 spp, depth 4 (default: default)")
     p.add_argument("--out", required=True, metavar="DIR", help="scene folder to write")
     p.set_defaults(func=cmd_scene)
+
+    p = sub.add_parser("maps", help="compute the vision input maps of a scene and score them",
+                       description="Compute the needle, binary, region, edge and depth maps of a scene folder from "
+                                   "its images and calibration, score them against its ground truth, and draw them.")
+    p.add_argument("scene", metavar="SCENE_DIR", help="a scene folder written by binpick scene")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for the maps, scores and pictures")
+    p.set_defaults(func=cmd_maps)
     return parser
 
 
@@ -209,6 +216,62 @@ def cmd_drop(args):
         print("binpick drop: the pile failed its checks on every attempt: " + "; ".join(result.failures),
               file=sys.stderr)
         return EXIT_FAILED
+    return EXIT_OK
+
+
+MAPS_FILES = ("maps.npz", "regions.json", "maps.png", "needles.png", "metrics.json")  # metrics.json last
+
+
+def cmd_maps(args):
+    import io
+
+    import numpy as np
+
+    from scenes.files import atomic_write_bytes, atomic_write_json, staged_output_dir
+    from sim.contact_sheet import exposure, tone_map
+    from sim.preview import encode_png
+    from sim.scene_folder import load_scene
+    from vision.evaluate import evaluate_maps
+    from vision.figures import maps_sheet, needle_picture
+    from vision.maps import compute_maps
+
+    scene = load_scene(args.scene)
+    with staged_output_dir(args.out, owned=MAPS_FILES) as stage:
+        t0 = time.perf_counter()
+        maps = compute_maps(scene.images, scene.cameras, scene.lights, scene.recipe.bin)
+        seconds = time.perf_counter() - t0
+        metrics = evaluate_maps(maps, scene.truths, scene.instances)
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **{f"cam{c}_{k}": getattr(n, k) for c, n in enumerate(maps.needles)
+                                    for k in ("normals", "albedo", "solved")},
+                            labels=maps.labels, edges=maps.edges.edges, edge_direction=maps.edges.direction,
+                            edge_strength=maps.edges.strength, depth=maps.depth)
+        atomic_write_bytes(stage / "maps.npz", buf.getvalue())
+        atomic_write_json(stage / "regions.json", {"regions": [{
+            "label": r.label, "area": r.area, "centroid": r.centroid.tolist(), "moments": r.moments.tolist(),
+            "major_axis": r.major_axis, "elongation": r.elongation, "mean_normal": r.mean_normal.tolist(),
+            "bbox": list(r.bbox)} for r in maps.regions]})
+        atomic_write_bytes(stage / "maps.png", encode_png(maps_sheet(scene.images[0], maps, scene.truths[0])))
+        shown = tone_map(np.mean(scene.images[0], axis=0), exposure(scene.images[0]))
+        atomic_write_bytes(stage / "needles.png", encode_png(needle_picture(maps.needles[0].normals,
+                                                                            maps.needles[0].solved, shown)))
+        atomic_write_json(stage / "metrics.json", {"scene": str(args.scene), "seconds": seconds, **metrics})
+    n, d, r, e = metrics["needle"][0], metrics["depth"], metrics["regions"], metrics["edges"]
+    def num(x, fmt):
+        return "n/a" if x is None else format(x, fmt)
+
+    print(f"maps of {args.scene} in {seconds:.2f} s (camera 0):")
+    print(f"  needle map: error median {num(n['error_deg']['median'], '.2f')} deg over {n['error_deg']['count']} "
+          f"solved pixels, {num(n['error_deg_parts']['median'], '.2f')} deg over the parts' "
+          f"{n['error_deg_parts']['count']}; solved {num(n['solved_of_lit3'], '.1%')} of the pixels lit by all "
+          f"three lights (those are {num(n['lit3_of_parts'], '.1%')} of the part pixels)")
+    print(f"  regions: {r['count']}; {num(r['matched_fraction'], '.0%')} of {r['candidates']} instances "
+          f"(visible >= 0.5) matched at IoU >= 0.8, median best IoU {num(r['median_best_iou'], '.2f')}")
+    print(f"  edges: recall {num(e['recall'], '.2f')}, precision {num(e['precision'], '.2f')} (within 2 px)")
+    print(f"  depth: error median {num(d['error_mm']['median'], '.2f')} mm over {num(d['coverage_of_solved'], '.1%')} "
+          f"of solved pixels; {num(d['error_mm_parts']['median'], '.2f')} mm over "
+          f"{num(d['coverage_of_parts'], '.1%')} of part pixels")
+    print(f"wrote {args.out}/ ({', '.join(MAPS_FILES)})")
     return EXIT_OK
 
 

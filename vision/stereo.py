@@ -31,7 +31,8 @@ class Rectification:
     R0, R1 : (3, 3) float64
         Rotation of each camera's frame into its rectified frame.
     P0, P1 : (3, 4) float64
-        Projections of the rectified frames; ``P1[0, 3] = -f * baseline``.
+        Projections of the rectified frames; ``P1[0, 3] = -f * baseline``; the principal
+        points may differ along x, so disparity ``d = f * baseline / z + P0[0, 2] - P1[0, 2]``.
     size : (W, H)
     """
 
@@ -44,6 +45,11 @@ class Rectification:
     @property
     def focal(self):
         return float(self.P0[0, 0])
+
+    @property
+    def offset(self):
+        """``P0[0, 2] - P1[0, 2]``: the disparity of a point at infinity, pixels."""
+        return float(self.P0[0, 2] - self.P1[0, 2])
 
     @property
     def baseline(self):
@@ -63,8 +69,10 @@ def rectify(cam0, cam1):
     if np.linalg.norm(t) < 1e-6:
         raise InputError(f"cameras {cam0.name} and {cam1.name}: the same centre; expected a baseline")
     size = (cam0.width, cam0.height)
+    # no CALIB_ZERO_DISPARITY: the cameras converge on the bin, and zero disparity at infinity
+    # would push the bin's disparities past the left image border (a band ~f*B/z wide lost)
     R0, R1, P0, P1, _, _, _ = cv2.stereoRectify(cam0.K, np.zeros(5), cam1.K, np.zeros(5), size, R, t.reshape(3, 1),
-                                                flags=cv2.CALIB_ZERO_DISPARITY, alpha=-1)
+                                                flags=0, alpha=-1)
     if abs(P1[0, 3]) < 1e-9 or abs(P1[1, 3]) > 1e-6 * abs(P1[0, 3]):
         raise InputError(f"cameras {cam0.name} and {cam1.name}: expected a baseline mostly along the image rows")
     return Rectification(R0, R1, P0, P1, size)
@@ -126,14 +134,15 @@ def stereo_depth(images0, images1, cam0, cam1, *, z_range, block=5, uniqueness=1
     r0 = _code8(_warp(I0, cam0.K, rect.R0, rect.P0, size), top)
     r1 = _code8(_warp(I1, cam1.K, rect.R1, rect.P1, size), top)
     fb = rect.focal * rect.baseline
-    d_min = int(np.floor(fb / z_far / 16) * 16)
-    n_disp = int(np.ceil((fb / z_near - d_min) / 16) * 16)
+    d_min = int(np.floor((fb / z_far + rect.offset) / 16) * 16)
+    n_disp = int(np.ceil((fb / z_near + rect.offset - d_min) / 16) * 16)
     sgbm = cv2.StereoSGBM_create(minDisparity=d_min, numDisparities=max(16, n_disp), blockSize=block,
                                  P1=8 * 3 * block * block, P2=32 * 3 * block * block, uniquenessRatio=uniqueness,
                                  speckleWindowSize=100, speckleRange=2, disp12MaxDiff=1,
                                  mode=cv2.STEREO_SGBM_MODE_SGBM)
     disp = sgbm.compute(r0, r1).astype(np.float32) / 16.0
     disp[disp < d_min] = np.nan
+    disp -= rect.offset  # now f * baseline / z
     # every camera-0 pixel: its ray in the rectified frame, the disparity seen there, its z
     H, W = cam0.height, cam0.width
     u, v = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))

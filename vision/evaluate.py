@@ -1,0 +1,75 @@
+"""How close the maps of a scene are to its ground truth (the maps never see the truth)."""
+
+import numpy as np
+
+from vision.edges import edge_scores, truth_edges
+from vision.needle import angular_error_deg
+from vision.regions import region_scores
+
+
+def _stats(values):
+    values = np.asarray(values, dtype=np.float64)
+    if values.size == 0:
+        return {"median": None, "p90": None, "count": 0}
+    return {"median": float(np.median(values)), "p90": float(np.percentile(values, 90)), "count": int(values.size)}
+
+
+def evaluate_maps(maps, truths, instances, *, min_visible=0.5, iou_threshold=0.8):
+    """Scores of :class:`vision.maps.Maps` against a scene's ground truth.
+
+    Parameters
+    ----------
+    maps : vision.maps.Maps
+    truths : sequence of sim.render.CameraTruth
+        Per camera.
+    instances : sequence of sim.scene_folder.SceneInstance
+    min_visible : float
+        Instances at least this visible in camera 0 are scored for segmentation.
+
+    Returns
+    -------
+    dict
+        ``needle`` (per camera: angular error over solved pixels and over solved part pixels,
+        degrees; solved fraction of the pixels truly lit by all three lights; fraction of
+        solved pixels that are not), ``regions`` (best IoU per instance, the fraction at or over
+        ``iou_threshold``, over- and under-segmentation), ``edges`` (recall, precision within
+        2 px), ``depth`` (error in mm over solved pixels with a depth, and coverage of solved
+        pixels; the same over part pixels).
+    """
+    out = {"needle": []}
+    for needle, truth in zip(maps.needles, truths):
+        solved = needle.solved
+        lit3 = truth.lit.all(axis=0) & (truth.instances != -1)
+        parts = truth.instances >= 0
+        out["needle"].append({
+            "error_deg": _stats(angular_error_deg(needle.normals[solved], truth.normals[solved])),
+            "error_deg_parts": _stats(angular_error_deg(needle.normals[solved & parts], truth.normals[solved & parts])),
+            "solved_of_lit3": float(solved[lit3].mean()) if lit3.any() else None,
+            "solved_of_lit3_parts": float(solved[lit3 & parts].mean()) if (lit3 & parts).any() else None,
+            "solved_not_lit3": float((~lit3[solved]).mean()) if solved.any() else None,
+            "lit3_of_parts": float(lit3[parts].mean()) if parts.any() else None,
+        })
+    t0 = truths[0]
+    candidates = [i.id for i in instances if i.visible_fraction[0] >= min_visible]
+    seg = region_scores(maps.labels, t0.instances, candidates)
+    ious = np.array(list(seg["best_iou"].values()))
+    out["regions"] = {
+        "count": len(maps.regions), "candidates": len(candidates),
+        "matched_fraction": float(np.mean(ious >= iou_threshold)) if len(ious) else None,
+        "median_best_iou": float(np.median(ious)) if len(ious) else None,
+        "over_segmented": len(seg["over_segmented"]), "under_segmented": len(seg["under_segmented"]),
+        "best_iou": {str(k): v for k, v in seg["best_iou"].items()},
+    }
+    recall, precision = edge_scores(maps.edges.edges, truth_edges(t0.depth, t0.normals, t0.instances))
+    out["edges"] = {"recall": recall, "precision": precision}
+    solved = maps.needles[0].solved
+    known = np.isfinite(maps.depth) & np.isfinite(t0.depth)
+    err = np.abs(maps.depth - t0.depth) * 1e3
+    parts = t0.instances >= 0
+    out["depth"] = {
+        "error_mm": _stats(err[known & solved]),
+        "coverage_of_solved": float((known & solved).sum() / max(solved.sum(), 1)),
+        "error_mm_parts": _stats(err[known & parts]),
+        "coverage_of_parts": float((known & parts).sum() / max(parts.sum(), 1)),
+    }
+    return out
