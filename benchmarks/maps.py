@@ -60,12 +60,15 @@ def run(scenes, count, preset, zeniths):
                 "needle_median_deg_parts": n["error_deg_parts"]["median"],
                 "needle_p90_deg_parts": n["error_deg_parts"]["p90"],
                 "solved_of_lit3": n["solved_of_lit3"], "solved_not_lit3": n["solved_not_lit3"],
+                "solved_of_lit3_parts": n["solved_of_lit3_parts"], "solved_not_lit3_parts": n["solved_not_lit3_parts"],
                 "lit3_of_parts": n["lit3_of_parts"],
                 "regions": r["count"], "candidates": r["candidates"], "matched_fraction": r["matched_fraction"],
                 "median_best_iou": r["median_best_iou"], "over": r["over_segmented"], "under": r["under_segmented"],
                 "edge_recall": e["recall"], "edge_precision": e["precision"],
                 "depth_median_mm": d["error_mm"]["median"], "depth_p90_mm": d["error_mm"]["p90"],
                 "depth_coverage_of_solved": d["coverage_of_solved"],
+                "depth_median_mm_solved_parts": d["error_mm_solved_parts"]["median"],
+                "depth_coverage_of_solved_parts": d["coverage_of_solved_parts"],
                 "depth_median_mm_parts": d["error_mm_parts"]["median"], "depth_coverage_of_parts": d["coverage_of_parts"],
             })
             logging.info("zenith %g seed %d: %s", zenith, seed, {k: round(v, 3) if isinstance(v, float) else v
@@ -80,10 +83,13 @@ def report(res):
              f"{m['system']}.",
              f"{res['scenes']} scenes of {res['count']} `{res['part']}` at `{res['quality']}` quality per light zenith; "
              "camera 0; medians over scenes (each scene's value is itself a median or fraction over its pixels).", "",
-             "| light zenith | needle err (solved / parts) | p90 parts | solved of lit-by-3 | solved but shadowed | "
-             "lit-by-3 of part px | regions | matched IoU>=0.8 | median best IoU | edges R / P | "
-             "depth err (solved / parts) | coverage (solved / parts) | maps s |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "Part pixels only, except where marked *all* (the bin floor is most of the solved pixels "
+             "and renders without the parts' interreflection).", "",
+             "| light zenith | needle err median | needle err p90 | solved of lit-by-3 (all) | solved but shadowed "
+             "(all) | lit-by-3 of part px | regions | matched IoU>=0.8 | median best IoU | edges R / P | "
+             "depth err, solved part px | coverage of solved part px | depth err / coverage, all part px | "
+             "maps s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for z in res["zeniths"]:
         rs = [r for r in res["rows"] if r["zenith_deg"] == z]
 
@@ -91,12 +97,13 @@ def report(res):
             return float(np.median([r[k] for r in rs if r[k] is not None]))
 
         lines.append(
-            f"| {z:g} deg | {med('needle_median_deg'):.2f} / {med('needle_median_deg_parts'):.2f} deg | "
-            f"{med('needle_p90_deg_parts'):.1f} deg | {100 * med('solved_of_lit3'):.1f}% | {100 * med('solved_not_lit3'):.1f}% | "
+            f"| {z:g} deg | {med('needle_median_deg_parts'):.2f} deg | {med('needle_p90_deg_parts'):.1f} deg | "
+            f"{100 * med('solved_of_lit3_parts'):.1f}% ({100 * med('solved_of_lit3'):.1f}%) | "
+            f"{100 * med('solved_not_lit3_parts'):.1f}% ({100 * med('solved_not_lit3'):.1f}%) | "
             f"{100 * med('lit3_of_parts'):.0f}% | {med('regions'):.0f} | {100 * med('matched_fraction'):.0f}% | "
             f"{med('median_best_iou'):.2f} | {med('edge_recall'):.2f} / {med('edge_precision'):.2f} | "
-            f"{med('depth_median_mm'):.2f} / {med('depth_median_mm_parts'):.2f} mm | "
-            f"{100 * med('depth_coverage_of_solved'):.0f}% / {100 * med('depth_coverage_of_parts'):.0f}% | "
+            f"{med('depth_median_mm_solved_parts'):.2f} mm | {100 * med('depth_coverage_of_solved_parts'):.0f}% | "
+            f"{med('depth_median_mm_parts'):.2f} mm / {100 * med('depth_coverage_of_parts'):.0f}% | "
             f"{max(r['seconds'] for r in rs):.2f} (max) |")
     lines += ["", "Targets (issue 4, at the default rig): " + "; ".join(f"{k} {v}" for k, v in res["targets"].items())]
     return "\n".join(lines) + "\n"

@@ -261,16 +261,16 @@ def cmd_maps(args):
         return "n/a" if x is None else format(x, fmt)
 
     print(f"maps of {args.scene} in {seconds:.2f} s (camera 0):")
-    print(f"  needle map: error median {num(n['error_deg']['median'], '.2f')} deg over {n['error_deg']['count']} "
-          f"solved pixels, {num(n['error_deg_parts']['median'], '.2f')} deg over the parts' "
-          f"{n['error_deg_parts']['count']}; solved {num(n['solved_of_lit3'], '.1%')} of the pixels lit by all "
-          f"three lights (those are {num(n['lit3_of_parts'], '.1%')} of the part pixels)")
+    print(f"  needle map (part pixels): error median {num(n['error_deg_parts']['median'], '.2f')} deg over "
+          f"{n['error_deg_parts']['count']} solved; solved {num(n['solved_of_lit3_parts'], '.1%')} of those lit by "
+          f"all three lights (which are {num(n['lit3_of_parts'], '.1%')} of the part pixels); "
+          f"{num(n['solved_not_lit3_parts'], '.1%')} of the solved lie in a shadow")
     print(f"  regions: {r['count']}; {num(r['matched_fraction'], '.0%')} of {r['candidates']} instances "
           f"(visible >= 0.5) matched at IoU >= 0.8, median best IoU {num(r['median_best_iou'], '.2f')}")
     print(f"  edges: recall {num(e['recall'], '.2f')}, precision {num(e['precision'], '.2f')} (within 2 px)")
-    print(f"  depth: error median {num(d['error_mm']['median'], '.2f')} mm over {num(d['coverage_of_solved'], '.1%')} "
-          f"of solved pixels; {num(d['error_mm_parts']['median'], '.2f')} mm over "
-          f"{num(d['coverage_of_parts'], '.1%')} of part pixels")
+    print(f"  depth: error median {num(d['error_mm_solved_parts']['median'], '.2f')} mm over "
+          f"{num(d['coverage_of_solved_parts'], '.1%')} of solved part pixels; "
+          f"{num(d['error_mm_parts']['median'], '.2f')} mm over {num(d['coverage_of_parts'], '.1%')} of all part pixels")
     print(f"wrote {args.out}/ ({', '.join(MAPS_FILES)})")
     return EXIT_OK
 

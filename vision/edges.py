@@ -8,10 +8,10 @@ shadow pixels from turning noise into edges). Canny's non-maximum suppression an
 (OpenCV's, on our derivatives) thin and link them, per light and on the combined gradient
 (at each pixel the strongest of the three lights).
 
-Measured on the 28-part ``mixed`` recipe at ``default`` quality, against
-:func:`truth_edges` within 2 pixels: recall 0.93, precision 0.69 (camera 0; 0.94 and 0.69 for
-camera 1). Most unmatched edges are real brightness edges that are not edges of a part:
-cast-shadow boundaries, and speckle in deep shadow.
+Against :func:`truth_edges` within 2 pixels, recall and precision are in
+``benchmarks/results/maps.md``. Most unmatched edges are real brightness edges that are not
+edges of a part: cast-shadow boundaries, and speckle in deep shadow. The combined
+direction's sign follows the strongest light: read it modulo pi.
 
 Directions are those of the brightness gradient, in radians, in image coordinates (u to the
 right, v down): ``atan2(dv, du)``, perpendicular to the edge line; the recognizer searches
@@ -153,10 +153,10 @@ def edge_scores(found, truth, *, tolerance=2.0):
 
     Returns
     -------
-    recall : float
-        Fraction of true edge pixels with a found edge within the tolerance.
-    precision : float
-        Fraction of found edge pixels with a true edge within the tolerance.
+    recall : float or None
+        Fraction of true edge pixels with a found edge within the tolerance (None: no true edges).
+    precision : float or None
+        Fraction of found edge pixels with a true edge within the tolerance (None: none found).
     """
     import cv2
 
@@ -165,8 +165,8 @@ def edge_scores(found, truth, *, tolerance=2.0):
         raise InputError(f"found {found.shape} and truth {truth.shape}: expected the same (H, W)")
 
     def distance_to(mask):
-        return cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, 5)
+        return cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
 
-    recall = float(np.mean(distance_to(found)[truth] <= tolerance)) if truth.any() else float("nan")
-    precision = float(np.mean(distance_to(truth)[found] <= tolerance)) if found.any() else float("nan")
+    recall = float(np.mean(distance_to(found)[truth] <= tolerance)) if truth.any() else None
+    precision = float(np.mean(distance_to(truth)[found] <= tolerance)) if found.any() else None
     return recall, precision

@@ -31,10 +31,12 @@ def evaluate_maps(maps, truths, instances, *, min_visible=0.5, iou_threshold=0.8
     dict
         ``needle`` (per camera: angular error over solved pixels and over solved part pixels,
         degrees; solved fraction of the pixels truly lit by all three lights; fraction of
-        solved pixels that are not), ``regions`` (best IoU per instance, the fraction at or over
+        solved pixels that are not; each over all surfaces and over parts only: the bin
+        floor is most of the solved pixels and has no interreflection from parts, so the
+        ``_parts`` values are the ones that tell about picking), ``regions`` (best IoU per instance, the fraction at or over
         ``iou_threshold``, over- and under-segmentation), ``edges`` (recall, precision within
         2 px), ``depth`` (error in mm over solved pixels with a depth, and coverage of solved
-        pixels; the same over part pixels).
+        pixels; the same over solved part pixels and over all part pixels).
     """
     out = {"needle": []}
     for needle, truth in zip(maps.needles, truths):
@@ -47,6 +49,7 @@ def evaluate_maps(maps, truths, instances, *, min_visible=0.5, iou_threshold=0.8
             "solved_of_lit3": float(solved[lit3].mean()) if lit3.any() else None,
             "solved_of_lit3_parts": float(solved[lit3 & parts].mean()) if (lit3 & parts).any() else None,
             "solved_not_lit3": float((~lit3[solved]).mean()) if solved.any() else None,
+            "solved_not_lit3_parts": float((~lit3[solved & parts]).mean()) if (solved & parts).any() else None,
             "lit3_of_parts": float(lit3[parts].mean()) if parts.any() else None,
         })
     t0 = truths[0]
@@ -66,9 +69,12 @@ def evaluate_maps(maps, truths, instances, *, min_visible=0.5, iou_threshold=0.8
     known = np.isfinite(maps.depth) & np.isfinite(t0.depth)
     err = np.abs(maps.depth - t0.depth) * 1e3
     parts = t0.instances >= 0
+    sp = solved & parts
     out["depth"] = {
         "error_mm": _stats(err[known & solved]),
         "coverage_of_solved": float((known & solved).sum() / max(solved.sum(), 1)),
+        "error_mm_solved_parts": _stats(err[known & sp]),
+        "coverage_of_solved_parts": float((known & sp).sum() / max(sp.sum(), 1)),
         "error_mm_parts": _stats(err[known & parts]),
         "coverage_of_parts": float((known & parts).sum() / max(parts.sum(), 1)),
     }

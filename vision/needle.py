@@ -11,12 +11,14 @@ A pixel is solved only where the equations hold: every image is bright enough to
 the normal found faces the camera and every light (``max_incidence_deg``), and the albedo
 is plausible. The binary map of the paper is the mask of solved pixels.
 
-Shadows are not black: light bounced off lit faces reaches them. Measured on the 28-part
-``mixed`` recipe at ``default`` quality (camera 0): with ``min_radiance`` 0.02, 99.8% of the
-part pixels truly lit by all three lights were solved, but 35% of the pixels solved lay in
-such a shadow; 0.08 (the default): 96.8% and 17%; 0.12: 88% and 4%. The same interreflected
-light biases the normals of lit pixels: median error 4.8 deg there, against under 1 deg for
-a sphere over a black floor (``tests/vision/test_needle.py``).
+Shadows are not black: light bounced off lit faces reaches them, and ``min_radiance`` trades
+solved lit pixels against solved shadow. On one 28-part mixed scene at ``default`` quality
+(camera 0, part pixels), 0.02 solved 99.8% of the pixels truly lit by all three lights but
+35% of what it solved lay in shadow; 0.08 (the default) 96.8% and 17%; 0.12 88% and 4%
+(``benchmarks/results/maps.md`` has the default over 10 scenes). The same interreflected
+light biases the normals of lit pixels, where a sphere over a black floor comes out within
+1 deg (``tests/vision/test_needle.py``). The camera-facing test uses the optical axis, not
+each pixel's ray (up to 12 deg apart at the image corners).
 """
 
 from dataclasses import dataclass

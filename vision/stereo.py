@@ -7,10 +7,9 @@ OpenCV's SGBM, on log-brightness coded in 8 bits), which sees the edges between 
 the shadow boundaries that a single image of a matte, textureless face lacks; inside a face
 it has nothing to match, and SGBM's smoothness term carries the disparity across.
 
-Measured on the 28-part ``mixed`` recipe at ``default`` quality: depth for 72% of the part
-pixels, median error 2.6 mm, 90th percentile 11.8 mm, 0.14 s. Filling planar regions from
-the needle map (the paper's region-based stereo) was tried and, with plane fits to these
-depths, did not lower the error; it is not here yet.
+Accuracy and coverage: ``benchmarks/results/maps.md``. Matching on the needle and albedo
+maps, and filling planar regions from the needle map (the paper's region-based stereo), are
+not here yet: a plane fit per region was tried on one scene and did not lower the error.
 
 Depth is z in camera 0's frame (OpenCV), metres, NaN where unknown.
 """
@@ -125,10 +124,24 @@ def stereo_depth(images0, images1, cam0, cam1, *, z_range, block=5, uniqueness=1
         raise InputError(f"images: {I0.shape[1:]} pixels; expected the cameras' {(cam0.height, cam0.width)}")
     if not (np.isfinite(I0).all() and np.isfinite(I1).all()):
         raise InputError("images: non-finite values; expected finite linear radiance")
-    z_near, z_far = (float(z) for z in z_range)
+    if not (np.issubdtype(I0.dtype, np.floating) and np.issubdtype(I1.dtype, np.floating)):
+        raise InputError(f"images: dtypes {I0.dtype} and {I1.dtype}; expected linear float radiance")
+    if (I0 < 0).any() or (I1 < 0).any():
+        raise InputError("images: negative values; expected radiance >= 0")
+    try:
+        z_near, z_far = (float(z) for z in z_range)
+    except (TypeError, ValueError):
+        raise InputError(f"z_range: {z_range!r}; expected (near, far) metres") from None
     if not 0 < z_near < z_far:
         raise InputError(f"z_range: {z_range!r}; expected 0 < near < far metres")
+    if not (isinstance(block, int) and block >= 1 and block % 2 == 1):
+        raise InputError(f"block: {block!r}; expected an odd number of pixels")
+    if not (isinstance(uniqueness, int) and 0 <= uniqueness <= 100):
+        raise InputError(f"uniqueness: {uniqueness!r}; expected 0 to 100 percent")
     rect = rectify(cam0, cam1)
+    if rect.baseline <= 0:
+        raise InputError(f"cameras {cam0.name} and {cam1.name}: {cam1.name} is left of {cam0.name}; expected the "
+                         "second camera to the right of the first (swap them)")
     size = rect.size
     top = float(np.percentile(np.concatenate([I0.ravel(), I1.ravel()]), 99)) or 1.0
     r0 = _code8(_warp(I0, cam0.K, rect.R0, rect.P0, size), top)
@@ -136,6 +149,9 @@ def stereo_depth(images0, images1, cam0, cam1, *, z_range, block=5, uniqueness=1
     fb = rect.focal * rect.baseline
     d_min = int(np.floor((fb / z_far + rect.offset) / 16) * 16)
     n_disp = int(np.ceil((fb / z_near + rect.offset - d_min) / 16) * 16)
+    if d_min < -size[0] or d_min + n_disp >= size[0]:
+        raise InputError(f"z_range {z_range!r}: disparities {d_min} to {d_min + n_disp} px do not fit a "
+                         f"{size[0]} px wide image; expected a farther or narrower depth range")
     sgbm = cv2.StereoSGBM_create(minDisparity=d_min, numDisparities=max(16, n_disp), blockSize=block,
                                  P1=8 * 3 * block * block, P2=32 * 3 * block * block, uniquenessRatio=uniqueness,
                                  speckleWindowSize=100, speckleRange=2, disp12MaxDiff=1,

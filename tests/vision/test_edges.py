@@ -109,3 +109,8 @@ def test_edge_scores_on_known_masks():
 def test_bad_inputs_are_refused(images, kwargs, message):
     with pytest.raises(InputError, match=message):
         edge_map(images, **kwargs)
+
+
+def test_scores_without_edges_are_none():
+    empty = np.zeros((5, 5), bool)
+    assert edge_scores(empty, empty) == (None, None)

@@ -26,8 +26,8 @@ def test_maps_of_a_scene_match_its_ground_truth(scene):
     maps = compute_maps(scene.images, scene.cameras, scene.lights, scene.recipe.bin)
     m = evaluate_maps(maps, scene.truths, scene.instances)
     needle = m["needle"][0]
-    assert needle["solved_of_lit3"] > 0.9
-    assert needle["error_deg"]["median"] < 3.0
+    assert needle["solved_of_lit3_parts"] > 0.85
+    assert needle["error_deg_parts"]["median"] < 4.0
     assert m["edges"]["recall"] > 0.7
     assert m["depth"]["coverage_of_parts"] > 0.6 and m["depth"]["error_mm_parts"]["median"] < 10.0
     assert m["regions"]["count"] >= 6
@@ -58,7 +58,7 @@ def test_binpick_maps_writes_maps_scores_and_pictures(scene, tmp_path):
     proc = subprocess.run([sys.executable, "-m", "binpick", "maps", str(folder), "--out", str(out)],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
-    assert "needle map: error median" in proc.stdout
+    assert "needle map (part pixels): error median" in proc.stdout
     assert sorted(p.name for p in out.iterdir()) == sorted(["maps.npz", "regions.json", "maps.png", "needles.png",
                                                             "metrics.json"])
     metrics = json.loads((out / "metrics.json").read_text())

@@ -59,3 +59,43 @@ def test_bad_inputs_are_refused():
         stereo_depth(img, img, cam0, cam1, z_range=(2, 0.5))
     with pytest.raises(InputError, match="the same centre"):
         stereo_depth(img, img, cam0, cam0, z_range=(0.5, 2))
+
+
+def textured_plane_images(cam, normal, point, size=3):
+    """Images of an infinite textured plane (n . X = n . point, world frame) seen by ``cam``,
+    ray-cast analytically: a smooth procedural texture of the plane's own coordinates, one
+    pattern per light. Returns (images (3, H, W), depth (H, W) z in the camera frame)."""
+    origin, dirs, z_per_m = cam.pixel_rays()
+    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    t = ((np.asarray(point) - origin) @ n) / (dirs @ n)
+    X = origin + dirs * t[:, None]
+    a = np.cross(n, [0, 1, 0]) if abs(n[1]) < 0.9 else np.cross(n, [1, 0, 0])
+    a /= np.linalg.norm(a)
+    b = np.cross(n, a)
+    s, q = X @ a, X @ b  # metres along the plane
+    images = []
+    for k in range(size):
+        f1, f2 = 90.0 + 40 * k, 130.0 - 25 * k
+        img = 0.4 + 0.15 * np.sin(f1 * s + 1.3 * k) * np.cos(f2 * q) + 0.1 * np.sin(57 * s + 83 * q + k)
+        images.append(img.reshape(cam.height, cam.width))
+    return np.stack(images).astype(np.float32), (t * z_per_m).reshape(cam.height, cam.width)
+
+
+@pytest.mark.parametrize("normal, limit", [((0.0, 0.0, 1.0), 0.0005), ((0.2, -0.1, 1.0), 0.003)])
+def test_the_converging_default_rig_gives_a_planes_depth(normal, limit):
+    # block matching assumes fronto-parallel patches: a plane tilted 13 deg comes out ~1.5 mm off
+    cams, _ = build_rig(RigSpec(), "default")
+    (i0, truth), (i1, _) = (textured_plane_images(c, normal, (0.0, 0.0, 0.05)) for c in cams)
+    depth = stereo_depth(i0, i1, *cams, z_range=(0.6, 1.0))
+    ok = np.isfinite(depth)
+    assert ok[40:-40, 120:-40].mean() > 0.9
+    assert np.median(np.abs(depth[ok] - truth[ok])) < limit
+
+
+def test_swapped_cameras_and_impossible_ranges_are_refused():
+    cams, _ = build_rig(RigSpec(), "default")
+    (i0, _), (i1, _) = (textured_plane_images(c, (0, 0, 1.0), (0.0, 0.0, 0.05)) for c in cams)
+    with pytest.raises(InputError, match="expected the second camera to the right of the first"):
+        stereo_depth(i1, i0, cams[1], cams[0], z_range=(0.6, 1.0))
+    with pytest.raises(InputError, match="do not fit a 640 px wide image"):
+        stereo_depth(i0, i1, *cams, z_range=(0.01, 1.0))
