@@ -76,8 +76,7 @@ def scene_arrays(surfaces, camera, light, *, samples, seed, max_depth, threads=2
     if light.kind != "directional":
         raise InputError(f"light {light.name}: kind {light.kind!r}; the Cycles comparison takes directional only")
     K = np.asarray(camera.K, dtype=np.float64)
-    centred = np.allclose(K[:2, 2], [(camera.width - 1) / 2, (camera.height - 1) / 2], atol=1e-9)
-    if not (centred and np.isclose(K[0, 0], K[1, 1]) and K[0, 1] == 0):
+    if not camera.is_centred_pinhole:
         raise InputError(f"camera {camera.name}: K {K.tolist()}; expected square pixels and a centred principal point")
     d = {"K": K, "T_world_cam": np.asarray(camera.T_world_cam, dtype=np.float64),
          "width": np.int64(camera.width), "height": np.int64(camera.height),

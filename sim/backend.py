@@ -46,7 +46,8 @@ mi.set_variant("llvm_ad_mono")
 s = mi.load_dict({"type": "scene", "integrator": {"type": "path", "max_depth": 3},
     "sensor": {"type": "perspective", "film": {"type": "hdrfilm", "width": 4, "height": 4}},
     "e": {"type": "constant"}, "r": {"type": "rectangle", "to_world": mi.ScalarTransform4f().translate([0, 0, 2])}})
-print("PROBE", float(mi.render(s, spp=4).numpy().mean()))
+import sys
+sys.stdout.write("PROBE " + str(float(mi.render(s, spp=4).numpy().mean())))
 """
 
 _chosen = None  # (mitsuba module, variant): the process-wide choice, made once

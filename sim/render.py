@@ -308,14 +308,14 @@ class Renderer:
         n_cam = hit["n"] @ R_cam_world.T
         n_cam = np.where(hit["valid"][:, None], n_cam, 0.0).astype(np.float32)
         visible = np.bincount(inst[inst >= 0], minlength=self.instance_count)
-        silhouette = self._silhouettes(cam)
+        silhouette = self._silhouettes(cam, origin, dirs)
         return CameraTruth(depth.reshape(H, W), n_cam.reshape(H, W, 3), inst.reshape(H, W),
                            hit["lit"].reshape(len(self.lights), H, W), visible.astype(np.int64), silhouette)
 
-    def _silhouettes(self, cam):
-        """Pixels of each instance's silhouette with nothing else in the scene."""
+    def _silhouettes(self, cam, origin, dirs):
+        """Pixels of each instance's silhouette with nothing else in the scene, from the
+        camera's pixel rays (``origin`` (3,), ``dirs`` (H*W, 3))."""
         mi = self.mi
-        origin, dirs, _ = cam.pixel_rays()
         out = np.zeros(self.instance_count, dtype=np.int64)
         for s, (key, mesh) in zip(self.surfaces, self._meshes.items()):
             iid = s.id
@@ -337,10 +337,8 @@ class Renderer:
 
 
 def _check_pinhole(cam):
-    K = cam.K
-    centred = np.allclose(K[:2, 2], [(cam.width - 1) / 2, (cam.height - 1) / 2], atol=1e-9)
-    if not (centred and np.isclose(K[0, 0], K[1, 1]) and K[0, 1] == 0):
-        raise InputError(f"camera {cam.name}: K {K.tolist()}; expected square pixels and a centred principal point")
+    if not cam.is_centred_pinhole:
+        raise InputError(f"camera {cam.name}: K {cam.K.tolist()}; expected square pixels and a centred principal point")
 
 
 def _cast(mi, scene, origin, dirs, *, lights=()):

@@ -151,6 +151,14 @@ class Camera:
         d_cam /= np.linalg.norm(d_cam, axis=1, keepdims=True)
         return self.centre, d_cam @ self.T_world_cam[:3, :3].T, d_cam[:, 2]
 
+    @property
+    def is_centred_pinhole(self):
+        """Square pixels, no skew and the principal point at the image centre (what the
+        renderers support)."""
+        K = self.K
+        centred = np.allclose(K[:2, 2], [(self.width - 1) / 2, (self.height - 1) / 2], atol=1e-9)
+        return bool(centred and np.isclose(K[0, 0], K[1, 1]) and K[0, 1] == 0)
+
     def to_dict(self):
         return {"name": self.name, "width": self.width, "height": self.height, "K": self.K.tolist(),
                 "T_world_cam": self.T_world_cam.tolist(), "convention": "opencv: x right, y down, z forward"}
