@@ -3,12 +3,14 @@ scenes are to their ground truth, and how long they take.
 
 Usage::
 
-    python benchmarks/maps.py [--scenes 10] [--count 30] [--quality default] [--zeniths 40 20]
+    python benchmarks/maps.py [--scenes 10] [--count 30] [--quality default] [--configs default tray]
 
 Writes ``benchmarks/results/maps.json`` and ``benchmarks/results/maps.md`` with the machine
 named. Each scene is dropped and rendered (not timed), then :func:`vision.maps.compute_maps`
-is timed and :func:`vision.evaluate.evaluate_maps` scores it. The light zenith is varied
-because it decides how much of a deep bin all three lights reach.
+is timed and :func:`vision.evaluate.evaluate_maps` scores it; the needle map is also scored
+without the interreflection correction, for comparison. Two configurations: the default
+(light zenith 40 deg, the 0.30 x 0.20 x 0.15 m bin), and the same rig over a 0.08 m deep tray,
+because how much of the pile all three lights reach decides what the binary map can hold.
 """
 
 import argparse
@@ -25,7 +27,7 @@ sys.path.insert(0, str(ROOT))
 
 from scenes.files import atomic_write_text  # noqa: E402
 from scenes.library import load_part  # noqa: E402
-from scenes.recipe import PartCount, RigSpec, SceneRecipe  # noqa: E402
+from scenes.recipe import BinSpec, PartCount, RigSpec, SceneRecipe  # noqa: E402
 
 from benchmarks.machine import machine  # noqa: E402
 
@@ -35,44 +37,58 @@ TARGETS = {
     "depth median error": "<= 2 mm", "depth coverage of solved": ">= 80%",
     "instances (visible >= 0.5) matched at IoU >= 0.8": ">= 90%", "maps time": "<= 1 s",
 }
+CONFIGS = {
+    "default": ("light zenith 40 deg, bin 0.15 m deep (the defaults)", RigSpec(), BinSpec()),
+    "tray": ("light zenith 40 deg, tray 0.08 m deep", RigSpec(), BinSpec(inner_size=(0.30, 0.20, 0.08))),
+    "zenith20": ("light zenith 20 deg, bin 0.15 m deep", RigSpec(light_zenith_deg=20.0), BinSpec()),
+}
 
 
-def run(scenes, count, preset, zeniths):
+def run(scenes, count, preset, configs):
     from sim.scene_folder import render_scene
     from vision.evaluate import evaluate_maps
     from vision.maps import compute_maps
 
     parts = {PART: load_part(PART)}
     rows = []
-    for zenith in zeniths:
+    for config in configs:
+        _, rig, bin_spec = CONFIGS[config]
         for seed in range(scenes):
-            recipe = SceneRecipe(parts=(PartCount(PART, count),), seed=seed, rig=RigSpec(light_zenith_deg=zenith))
+            recipe = SceneRecipe(parts=(PartCount(PART, count),), seed=seed, rig=rig, bin=bin_spec)
             scene = render_scene(recipe, preset, parts=parts)
-            compute_maps(scene.images, scene.cameras, scene.lights, recipe.bin)  # warm caches
+            args = (scene.images, scene.cameras, scene.lights, recipe.bin)
+            compute_maps(*args)  # warm caches
             t0 = time.perf_counter()
-            maps = compute_maps(scene.images, scene.cameras, scene.lights, recipe.bin)
+            maps = compute_maps(*args)
             seconds = time.perf_counter() - t0
             m = evaluate_maps(maps, scene.truths, scene.instances)
+            plain = evaluate_maps(compute_maps(*args, interreflection=False), scene.truths, scene.instances)
             n, d, r, e = m["needle"][0], m["depth"], m["regions"], m["edges"]
+            p = plain["needle"][0]
             rows.append({
-                "zenith_deg": zenith, "seed": seed, "seconds": seconds,
-                "needle_median_deg": n["error_deg"]["median"], "needle_p90_deg": n["error_deg"]["p90"],
-                "needle_median_deg_parts": n["error_deg_parts"]["median"],
-                "needle_p90_deg_parts": n["error_deg_parts"]["p90"],
+                "config": config, "seed": seed, "seconds": seconds,
+                "needle_median_deg_parts": n["error_deg_parts"]["median"], "needle_p90_deg_parts": n["error_deg_parts"]["p90"],
+                "plain_needle_median_deg_parts": p["error_deg_parts"]["median"],
+                "plain_needle_p90_deg_parts": p["error_deg_parts"]["p90"],
+                "plain_solved_of_lit3": p["solved_of_lit3"], "plain_solved_not_lit3_parts": p["solved_not_lit3_parts"],
                 "solved_of_lit3": n["solved_of_lit3"], "solved_not_lit3": n["solved_not_lit3"],
                 "solved_of_lit3_parts": n["solved_of_lit3_parts"], "solved_not_lit3_parts": n["solved_not_lit3_parts"],
                 "lit3_of_parts": n["lit3_of_parts"],
-                "regions": r["count"], "candidates": r["candidates"], "matched_fraction": r["matched_fraction"],
-                "median_best_iou": r["median_best_iou"], "over": r["over_segmented"], "under": r["under_segmented"],
+                "regions": r["count"], "candidates": r["candidates"],
+                "matched_detectable": r["detectable"]["matched_fraction"],
+                "median_iou_detectable": r["detectable"]["median_best_iou"],
+                "over_detectable": r["detectable"]["over_segmented"], "under_detectable": r["detectable"]["under_segmented"],
+                "matched_visible": r["visible"]["matched_fraction"],
+                "detectable_candidates": r["detectable_candidates"],
+                "matched_of_detectable_candidates": r["matched_fraction_of_detectable_candidates"],
                 "edge_recall": e["recall"], "edge_precision": e["precision"],
-                "depth_median_mm": d["error_mm"]["median"], "depth_p90_mm": d["error_mm"]["p90"],
-                "depth_coverage_of_solved": d["coverage_of_solved"],
                 "depth_median_mm_solved_parts": d["error_mm_solved_parts"]["median"],
                 "depth_coverage_of_solved_parts": d["coverage_of_solved_parts"],
+                "depth_median_mm_solved": d["error_mm"]["median"], "depth_coverage_of_solved": d["coverage_of_solved"],
                 "depth_median_mm_parts": d["error_mm_parts"]["median"], "depth_coverage_of_parts": d["coverage_of_parts"],
             })
-            logging.info("zenith %g seed %d: %s", zenith, seed, {k: round(v, 3) if isinstance(v, float) else v
-                                                                  for k, v in rows[-1].items()})
+            logging.info("%s seed %d: %s", config, seed, {k: round(v, 3) if isinstance(v, float) else v
+                                                          for k, v in rows[-1].items()})
     return rows
 
 
@@ -81,31 +97,47 @@ def report(res):
     lines = ["# Vision maps benchmark", "",
              f"Machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, opencv {m['opencv-python-headless']}, "
              f"{m['system']}.",
-             f"{res['scenes']} scenes of {res['count']} `{res['part']}` at `{res['quality']}` quality per light zenith; "
+             f"{res['scenes']} scenes of {res['count']} `{res['part']}` at `{res['quality']}` quality per configuration; "
              "camera 0; medians over scenes (each scene's value is itself a median or fraction over its pixels).", "",
-             "Part pixels only, except where marked *all* (the bin floor is most of the solved pixels "
-             "and renders without the parts' interreflection).", "",
-             "| light zenith | needle err median | needle err p90 | solved of lit-by-3 (all) | solved but shadowed "
-             "(all) | lit-by-3 of part px | regions | matched IoU>=0.8 | median best IoU | edges R / P | "
-             "depth err, solved part px | coverage of solved part px | depth err / coverage, all part px | "
-             "maps s |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for z in res["zeniths"]:
-        rs = [r for r in res["rows"] if r["zenith_deg"] == z]
+             "Part pixels only, except where marked *all* (the bin floor is most of the solved pixels and, lit, "
+             "has no error). *Plain*: photometric stereo without the interreflection correction.", ""]
+    for config in res["configs"]:
+        rs = [r for r in res["rows"] if r["config"] == config]
 
         def med(k):
-            return float(np.median([r[k] for r in rs if r[k] is not None]))
+            v = [r[k] for r in rs if r[k] is not None]
+            return float(np.median(v)) if v else float("nan")
 
-        lines.append(
-            f"| {z:g} deg | {med('needle_median_deg_parts'):.2f} deg | {med('needle_p90_deg_parts'):.1f} deg | "
-            f"{100 * med('solved_of_lit3_parts'):.1f}% ({100 * med('solved_of_lit3'):.1f}%) | "
-            f"{100 * med('solved_not_lit3_parts'):.1f}% ({100 * med('solved_not_lit3'):.1f}%) | "
-            f"{100 * med('lit3_of_parts'):.0f}% | {med('regions'):.0f} | {100 * med('matched_fraction'):.0f}% | "
-            f"{med('median_best_iou'):.2f} | {med('edge_recall'):.2f} / {med('edge_precision'):.2f} | "
-            f"{med('depth_median_mm_solved_parts'):.2f} mm | {100 * med('depth_coverage_of_solved_parts'):.0f}% | "
-            f"{med('depth_median_mm_parts'):.2f} mm / {100 * med('depth_coverage_of_parts'):.0f}% | "
-            f"{max(r['seconds'] for r in rs):.2f} (max) |")
-    lines += ["", "Targets (issue 4, at the default rig): " + "; ".join(f"{k} {v}" for k, v in res["targets"].items())]
+        lines += [f"## {CONFIGS[config][0]}", "",
+                  "| map | measure | value |", "|---|---|---|",
+                  f"| needle | angular error median / p90 | {med('needle_median_deg_parts'):.2f} / "
+                  f"{med('needle_p90_deg_parts'):.1f} deg (plain: {med('plain_needle_median_deg_parts'):.2f} / "
+                  f"{med('plain_needle_p90_deg_parts'):.1f} deg) |",
+                  f"| binary | solved of the pixels lit by all three lights, all (parts) | "
+                  f"{100 * med('solved_of_lit3'):.1f}% ({100 * med('solved_of_lit3_parts'):.1f}%); plain "
+                  f"{100 * med('plain_solved_of_lit3'):.1f}% |",
+                  f"| binary | solved part pixels that lie in a shadow | {100 * med('solved_not_lit3_parts'):.1f}% "
+                  f"(plain {100 * med('plain_solved_not_lit3_parts'):.1f}%) |",
+                  f"| binary | part pixels lit by all three lights (the most it can hold) | "
+                  f"{100 * med('lit3_of_parts'):.0f}% |",
+                  f"| regions | count; candidates (visible >= 0.5) | {med('regions'):.0f}; {med('candidates'):.0f} |",
+                  f"| regions | candidates matched at IoU >= 0.8 against their pixels lit by all three; median best IoU | "
+                  f"{100 * med('matched_detectable'):.0f}%; {med('median_iou_detectable'):.2f} |",
+                  f"| regions | over- / under-segmented instances / regions | {med('over_detectable'):.0f} / "
+                  f"{med('under_detectable'):.0f} |",
+                  f"| regions | candidates matched against all their visible pixels | {100 * med('matched_visible'):.0f}% |",
+                  f"| regions | candidates at least half lit by all three: count; matched | "
+                  f"{med('detectable_candidates'):.0f}; {100 * med('matched_of_detectable_candidates'):.0f}% |",
+                  f"| edges | recall / precision (2 px) | {med('edge_recall'):.2f} / {med('edge_precision'):.2f} |",
+                  f"| depth | error median, coverage: solved part pixels | {med('depth_median_mm_solved_parts'):.2f} mm, "
+                  f"{100 * med('depth_coverage_of_solved_parts'):.0f}% |",
+                  f"| depth | the same over all solved pixels | {med('depth_median_mm_solved'):.2f} mm, "
+                  f"{100 * med('depth_coverage_of_solved'):.0f}% |",
+                  f"| depth | the same over all part pixels | {med('depth_median_mm_parts'):.2f} mm, "
+                  f"{100 * med('depth_coverage_of_parts'):.0f}% |",
+                  f"| time | all maps of a scene, median / max | {med('seconds'):.2f} / "
+                  f"{max(r['seconds'] for r in rs):.2f} s |", ""]
+    lines += ["Targets (issue 4): " + "; ".join(f"{k} {v}" for k, v in res["targets"].items())]
     return "\n".join(lines) + "\n"
 
 
@@ -114,13 +146,13 @@ def main(argv=None):
     ap.add_argument("--scenes", type=int, default=10)
     ap.add_argument("--count", type=int, default=30)
     ap.add_argument("--quality", default="default")
-    ap.add_argument("--zeniths", type=float, nargs="+", default=[40.0, 20.0])
+    ap.add_argument("--configs", nargs="+", default=["default", "tray"], choices=sorted(CONFIGS))
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    rows = run(args.scenes, args.count, args.quality, args.zeniths)
+    rows = run(args.scenes, args.count, args.quality, args.configs)
     res = {"machine": machine("opencv-python-headless", "mitsuba"), "part": PART, "scenes": args.scenes,
-           "count": args.count, "quality": args.quality, "zeniths": args.zeniths, "targets": TARGETS, "rows": rows}
+           "count": args.count, "quality": args.quality, "configs": args.configs, "targets": TARGETS, "rows": rows}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "maps.json", json.dumps(res, indent=2) + "\n")

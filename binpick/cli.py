@@ -265,8 +265,12 @@ def cmd_maps(args):
           f"{n['error_deg_parts']['count']} solved; solved {num(n['solved_of_lit3_parts'], '.1%')} of those lit by "
           f"all three lights (which are {num(n['lit3_of_parts'], '.1%')} of the part pixels); "
           f"{num(n['solved_not_lit3_parts'], '.1%')} of the solved lie in a shadow")
-    print(f"  regions: {r['count']}; {num(r['matched_fraction'], '.0%')} of {r['candidates']} instances "
-          f"(visible >= 0.5) matched at IoU >= 0.8, median best IoU {num(r['median_best_iou'], '.2f')}")
+    det, vis = r["detectable"], r["visible"]
+    print(f"  regions: {r['count']}; of {r['candidates']} instances (visible >= 0.5), matched at IoU >= 0.8: "
+          f"{num(det['matched_fraction'], '.0%')} against their pixels lit by all three lights, "
+          f"{num(vis['matched_fraction'], '.0%')} against all their visible pixels; "
+          f"{num(r['matched_fraction_of_detectable_candidates'], '.0%')} of the {r['detectable_candidates']} "
+          f"at least half lit by all three")
     print(f"  edges: recall {num(e['recall'], '.2f')}, precision {num(e['precision'], '.2f')} (within 2 px)")
     print(f"  depth: error median {num(d['error_mm_solved_parts']['median'], '.2f')} mm over "
           f"{num(d['coverage_of_solved_parts'], '.1%')} of solved part pixels; "

@@ -27,15 +27,18 @@ def tone_map(image, scale):
     return np.repeat(g[..., None], 3, axis=2)
 
 
-def depth_colours(depth):
-    """``(H, W, 3) uint8``: near surfaces bright (turbo colour map), no surface black."""
+def depth_colours(depth, limits=None):
+    """``(H, W, 3) uint8``: near surfaces bright (turbo colour map), no surface black.
+
+    ``limits``: (near, far) metres of the colour scale (default: the 1st and 99th percentile),
+    so that two depth maps can be drawn on one scale."""
     import cv2
 
     d = np.asarray(depth, dtype=np.float64)
     ok = np.isfinite(d)
     out = np.zeros(d.shape + (3,), dtype=np.uint8)
     if ok.any():
-        lo, hi = np.percentile(d[ok], [1, 99])
+        lo, hi = np.percentile(d[ok], [1, 99]) if limits is None else limits
         x = np.clip((hi - d) / max(hi - lo, 1e-9), 0, 1)
         turbo = cv2.applyColorMap(np.round(np.where(ok, x, 0) * 255).astype(np.uint8), cv2.COLORMAP_TURBO)
         out[ok] = turbo[..., ::-1][ok]

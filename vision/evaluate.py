@@ -33,8 +33,11 @@ def evaluate_maps(maps, truths, instances, *, min_visible=0.5, iou_threshold=0.8
         degrees; solved fraction of the pixels truly lit by all three lights; fraction of
         solved pixels that are not; each over all surfaces and over parts only: the bin
         floor is most of the solved pixels and has no interreflection from parts, so the
-        ``_parts`` values are the ones that tell about picking), ``regions`` (best IoU per instance, the fraction at or over
-        ``iou_threshold``, over- and under-segmentation), ``edges`` (recall, precision within
+        ``_parts`` values are the ones that tell about picking), ``regions`` (for the instances at least
+        ``min_visible`` visible, against their detectable pixels and against all their visible
+        pixels: best IoU per instance, the fraction at or over ``iou_threshold``, over- and
+        under-segmentation; and the matched fraction of the candidates of which at least
+        ``min_visible`` of the visible pixels are detectable), ``edges`` (recall, precision within
         2 px), ``depth`` (error in mm over solved pixels with a depth, and coverage of solved
         pixels; the same over solved part pixels and over all part pixels).
     """
@@ -54,15 +57,25 @@ def evaluate_maps(maps, truths, instances, *, min_visible=0.5, iou_threshold=0.8
         })
     t0 = truths[0]
     candidates = [i.id for i in instances if i.visible_fraction[0] >= min_visible]
-    seg = region_scores(maps.labels, t0.instances, candidates)
-    ious = np.array(list(seg["best_iou"].values()))
-    out["regions"] = {
-        "count": len(maps.regions), "candidates": len(candidates),
-        "matched_fraction": float(np.mean(ious >= iou_threshold)) if len(ious) else None,
-        "median_best_iou": float(np.median(ious)) if len(ious) else None,
-        "over_segmented": len(seg["over_segmented"]), "under_segmented": len(seg["under_segmented"]),
-        "best_iou": {str(k): v for k, v in seg["best_iou"].items()},
-    }
+    # The binary map holds only pixels lit by all three lights, so a region can at best be
+    # an instance's detectable pixels (visible and lit by all three); it is scored against
+    # those, and against all its visible pixels.
+    detectable = np.where(t0.lit.all(axis=0), t0.instances, -1)
+    out["regions"] = {"count": len(maps.regions), "candidates": len(candidates)}
+    for name, truth in (("detectable", detectable), ("visible", t0.instances)):
+        seg = region_scores(maps.labels, truth, candidates)
+        ious = np.array(list(seg["best_iou"].values()))
+        out["regions"][name] = {
+            "matched_fraction": float(np.mean(ious >= iou_threshold)) if len(ious) else None,
+            "median_best_iou": float(np.median(ious)) if len(ious) else None,
+            "over_segmented": len(seg["over_segmented"]), "under_segmented": len(seg["under_segmented"]),
+            "best_iou": {str(k): v for k, v in seg["best_iou"].items()},
+        }
+    seen = [i for i in candidates if (detectable == i).sum() >= min_visible * (t0.instances == i).sum()]
+    ious = np.array([out["regions"]["detectable"]["best_iou"][str(i)] for i in seen])
+    out["regions"]["detectable_candidates"] = len(seen)
+    out["regions"]["matched_fraction_of_detectable_candidates"] = (float(np.mean(ious >= iou_threshold))
+                                                                   if len(ious) else None)
     recall, precision = edge_scores(maps.edges.edges, truth_edges(t0.depth, t0.normals, t0.instances))
     out["edges"] = {"recall": recall, "precision": precision}
     solved = maps.needles[0].solved

@@ -79,13 +79,16 @@ def maps_sheet(images, maps, truth, *, max_tile_width=480):
     angle = np.full(nm.solved.shape, np.nan)
     angle[nm.solved] = angular_error_deg(nm.normals[nm.solved], truth.normals[nm.solved])
     depth_err = np.abs(maps.depth - truth.depth) * 1e3
+    known = np.isfinite(truth.depth)
+    scale = tuple(np.percentile(truth.depth[known], [1, 99])) if known.any() else None
     edges = np.zeros(shown.shape, np.uint8)
     edges[maps.edges.edges] = 255
     binary = np.repeat((nm.solved * 255).astype(np.uint8)[..., None], 3, axis=2)
     tiles = [(shown, "mean of the three images"), (needle_picture(nm.normals, nm.solved, shown), "needle map"),
              (normal_colours(nm.normals), "needle map (colours)"), (binary, "binary map"),
              (label_colours(maps.labels), f"regions ({len(maps.regions)})"), (edges, "edge map"),
-             (depth_colours(maps.depth), "depth map (stereo)"), (depth_colours(truth.depth), "depth, ground truth"),
+             (depth_colours(maps.depth, scale), "depth map (stereo)"),
+             (depth_colours(truth.depth, scale), "depth, ground truth (same scale)"),
              (error_colours(angle, 10.0), "needle error 0-10 deg"), (error_colours(depth_err, 10.0), "depth error 0-10 mm")]
 
     def fit(t):

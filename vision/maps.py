@@ -3,6 +3,11 @@
 Camera 0 is the reference: its needle map, binary map, regions and edge map, and the depth
 map in its frame from the pair; camera 1's needle map is computed too (the paper's pair of
 photometric-stereo systems).
+
+Order: the stereo depth (images only), then camera 0's needle map twice: plain photometric
+stereo, whose normals and the depth give the light the visible surfaces reflect onto each
+other (:mod:`vision.interreflection`), then photometric stereo with that light taken out.
+Camera 1 has no depth map of its own, so its needle map is the plain one.
 """
 
 from dataclasses import dataclass
@@ -11,6 +16,7 @@ import numpy as np
 
 from scenes.errors import InputError
 from vision.edges import edge_map
+from vision.interreflection import irradiance_vectors
 from vision.needle import photometric_stereo
 from vision.regions import label_regions
 from vision.stereo import stereo_depth
@@ -57,7 +63,7 @@ def depth_range(camera, bin_spec, *, margin=0.05):
     return float(z.min() - margin), float(z.max() + margin)
 
 
-def compute_maps(images, cameras, lights, bin_spec):
+def compute_maps(images, cameras, lights, bin_spec, *, interreflection=True):
     """The maps of a scene.
 
     Parameters
@@ -68,6 +74,9 @@ def compute_maps(images, cameras, lights, bin_spec):
     lights : sequence of sim.rig.Light
     bin_spec : scenes.recipe.BinSpec
         Where the bin is (calibration), to bound the stereo search.
+    interreflection : bool
+        Take the light reflected between visible surfaces out of camera 0's needle map
+        (default); False gives plain photometric stereo, for comparison.
 
     Returns
     -------
@@ -78,8 +87,12 @@ def compute_maps(images, cameras, lights, bin_spec):
         raise InputError(f"images: shape {I.shape}; expected (2, {len(lights)}, H, W) for 2 cameras and "
                          f"{len(lights)} lights")
     E = [light.irradiance for light in lights]
-    needles = tuple(photometric_stereo(I[c], light_directions(cam, lights), E) for c, cam in enumerate(cameras))
-    labels, regions = label_regions(needles[0].solved, needles[0].normals, needles[0].albedo)
-    edges = edge_map(I[0])
+    S = [light_directions(cam, lights) for cam in cameras]
+    plain = [photometric_stereo(I[c], S[c], E) for c in range(len(cameras))]
     depth = stereo_depth(I[0], I[1], cameras[0], cameras[1], z_range=depth_range(cameras[0], bin_spec))
+    indirect = irradiance_vectors(I[0], depth, plain[0].normals, plain[0].solved, cameras[0].K) if interreflection else None
+    needles = (photometric_stereo(I[0], S[0], E, indirect=indirect) if interreflection else plain[0], plain[1])
+    labels, regions = label_regions(needles[0].solved, needles[0].normals, needles[0].albedo, depth=depth,
+                                    K=cameras[0].K)
+    edges = edge_map(I[0])
     return Maps(needles, labels, regions, edges, depth)

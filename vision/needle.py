@@ -15,10 +15,13 @@ Shadows are not black: light bounced off lit faces reaches them, and ``min_radia
 solved lit pixels against solved shadow. On one 28-part mixed scene at ``default`` quality
 (camera 0, part pixels), 0.02 solved 99.8% of the pixels truly lit by all three lights but
 35% of what it solved lay in shadow; 0.08 (the default) 96.8% and 17%; 0.12 88% and 4%
-(``benchmarks/results/maps.md`` has the default over 10 scenes). The same interreflected
-light biases the normals of lit pixels, where a sphere over a black floor comes out within
-1 deg (``tests/vision/test_needle.py``). The camera-facing test uses the optical axis, not
-each pixel's ray (up to 12 deg apart at the image corners).
+(plain photometric stereo, before the correction below). The same interreflected light
+biases the normals of lit pixels, where a sphere over a black floor comes out within 1 deg
+(``tests/vision/test_needle.py``): given ``indirect``, the irradiance vectors of that light
+(:mod:`vision.interreflection`), each pixel solves with it taken out, and the lit test sees
+the direct light only (``benchmarks/results/maps.md`` has both over 10 scenes). The
+camera-facing test uses the optical axis, not each pixel's ray (up to 12 deg apart at the
+image corners).
 """
 
 from dataclasses import dataclass
@@ -48,8 +51,8 @@ class NeedleMap:
     solved: np.ndarray
 
 
-def photometric_stereo(images, light_dirs, irradiance, *, min_radiance=0.08, max_incidence_deg=85.0,
-                       albedo_range=(0.02, 1.2)):
+def photometric_stereo(images, light_dirs, irradiance, *, indirect=None, min_radiance=0.08,
+                       max_incidence_deg=85.0, albedo_range=(0.02, 1.2)):
     """Woodham's photometric stereo with three distant lights.
 
     Parameters
@@ -60,9 +63,14 @@ def photometric_stereo(images, light_dirs, irradiance, *, min_radiance=0.08, max
         Row ``k``: unit vector towards light ``k``, in the camera frame.
     irradiance : (3,) float
         W/m^2 of each light on a surface square to it.
+    indirect : (3, H, W, 3) float, optional
+        Irradiance vectors ``V_k`` of the light reflected onto each pixel by other surfaces
+        (:func:`vision.interreflection.irradiance_vectors`), camera frame, W/m^2. Given, each
+        pixel solves ``pi I_k = g . (E_k s_k + V_k)``, and the lit test applies to the direct
+        term ``g . s_k`` alone, so a shadow lit only by its neighbours is not solved.
     min_radiance : float
-        W/(m^2 sr) per unit irradiance over pi, i.e. the least ``pi I_k / E_k`` (albedo times
-        cosine) counted as lit; a darker pixel under any light is not solved.
+        The least albedo times cosine, ``pi I_k / E_k`` (the direct part of it when
+        ``indirect`` is given), counted as lit; a darker pixel under any light is not solved.
     max_incidence_deg : float
         Largest angle between the normal found and a light, or the viewing direction.
     albedo_range : (2,) float
@@ -83,12 +91,25 @@ def photometric_stereo(images, light_dirs, irradiance, *, min_radiance=0.08, max
         raise InputError(f"light_dirs: determinant {det:.3g}; expected three independent directions")
     L, H, W = I.shape
     shaded = np.pi * I.reshape(L, -1) / E[:, None]  # rho * cos per light, (3, H*W)
-    g = np.linalg.solve(S, shaded).T  # (H*W, 3): rho * n
+    if indirect is None:
+        g = np.linalg.solve(S, shaded).T  # (H*W, 3): rho * n
+        direct = shaded
+    else:
+        V = np.asarray(indirect, dtype=np.float64)
+        if V.shape != (L, H, W, 3) or not np.isfinite(V).all():
+            raise InputError(f"indirect: shape {V.shape}; expected finite ({L}, {H}, {W}, 3), one irradiance "
+                             "vector per light and pixel")
+        rows = S[:, None, :] + V.reshape(L, -1, 3) / E[:, None, None]  # (3, H*W, 3)
+        A = np.moveaxis(rows, 0, 1)  # (H*W, 3 lights, 3)
+        singular = np.abs(np.linalg.det(A)) < 1e-6
+        A[singular] = S
+        g = np.linalg.solve(A, shaded.T[..., None])[..., 0]
+        direct = (g @ S.T).T
     rho = np.linalg.norm(g, axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
         n = g / rho[:, None]
     cos_min = np.cos(np.radians(max_incidence_deg))
-    ok = (shaded >= min_radiance).all(axis=0)
+    ok = (direct >= min_radiance).all(axis=0)
     ok &= (n @ S.T >= cos_min).all(axis=1)  # faces every light it is lit by
     ok &= -n[:, 2] >= cos_min  # faces the camera (its z points away from the camera)
     ok &= (rho >= albedo_range[0]) & (rho <= albedo_range[1])

@@ -7,6 +7,15 @@ a region is also split where the orientation jumps between neighbouring pixels b
 ``max_jump_deg``: at an occluding boundary, and at a sharp edge between two faces of one part
 that are both lit (a region is then a face, or faces that meet smoothly).
 
+Given the depth map, the faces are then grouped back into parts: two face regions that touch
+in the image (within ``reach`` pixels) are one part's faces when their planes meet where they
+touch (the depths the two planes predict along the shared boundary agree within
+``max_step``), the edge is convex (each face's centre lies behind the other's plane), and
+their albedos agree. An occluding boundary has a depth step; a part resting on another meets
+it in a concave edge; the floor has another albedo. What this cannot group: a part's faces
+that meet in a concave edge (the step of an L-shaped block stays two regions), and faces
+separated by shadow (the paper's brother regions, which the recognizer relates).
+
 Pixel coordinates are OpenCV's (u to the right, v down); normals are in the camera frame.
 """
 
@@ -53,7 +62,8 @@ class Region:
     bbox: tuple
 
 
-def label_regions(solved, normals, albedo=None, *, max_jump_deg=25.0, max_albedo_ratio=1.25, min_area=20):
+def label_regions(solved, normals, albedo=None, *, depth=None, K=None, max_jump_deg=25.0, max_albedo_ratio=1.25,
+                  min_area=20, max_step=0.003, reach=2):
     """Split the binary map into regions.
 
     Parameters
@@ -66,10 +76,21 @@ def label_regions(solved, normals, albedo=None, *, max_jump_deg=25.0, max_albedo
         Albedo where ``solved``; when given, a region is also split where the albedo of
         4-neighbours differs by more than a factor ``max_albedo_ratio`` (a part against the
         bin floor that happens to face the same way).
+    depth : (H, W) float, optional
+        z-depth, metres, camera frame, NaN where unknown; with ``K``, faces are grouped into
+        parts (module docstring).
+    K : (3, 3) float, optional
+        The camera's intrinsics, to place the depth map's pixels in space.
     max_jump_deg : float
-        Largest angle between 4-neighbours' normals inside one region.
+        Largest angle between 4-neighbours' normals inside one face.
     min_area : int
         Pixels; smaller pieces are left unlabelled (0).
+    max_step : float
+        Metres: largest median disagreement of two faces' planes along their boundary for
+        them to be grouped.
+    reach : int
+        Pixels: faces this close in the image touch (edge pixels between them are often not
+        solved).
 
     Returns
     -------
@@ -110,6 +131,13 @@ def label_regions(solved, normals, albedo=None, *, max_jump_deg=25.0, max_albedo
     graph = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(H * W, H * W))
     _, comp = connected_components(graph, directed=False)
     comp = np.where(solved.ravel(), comp, -1)
+    comp = comp.reshape(H, W)
+    if depth is not None:
+        if K is None:
+            raise InputError("K: missing; grouping faces by depth needs the camera's intrinsics")
+        comp = _group_faces(comp, n, log_rho if albedo is not None else None, depth, K, min_area=min_area,
+                            max_step=max_step, max_log_ratio=np.log(max_albedo_ratio), reach=reach)
+    comp = comp.ravel()
     ids, first, counts = np.unique(comp[comp >= 0], return_index=True, return_counts=True)
     first = np.flatnonzero(comp >= 0)[first]
     keep = counts >= min_area
@@ -118,6 +146,95 @@ def label_regions(solved, normals, albedo=None, *, max_jump_deg=25.0, max_albedo
     relabel[ids[keep][order]] = np.arange(1, keep.sum() + 1, dtype=np.int32)
     labels = np.where(comp >= 0, relabel[comp], 0).astype(np.int32).reshape(H, W)
     return labels, tuple(_region(labels, k, n) for k in range(1, int(keep.sum()) + 1))
+
+
+def _group_faces(comp, normals, log_rho, depth, K, *, min_area, max_step, max_log_ratio, reach):
+    """Union the face components (``comp``, -1 outside) that are faces of one part."""
+    z = np.asarray(depth, dtype=np.float64)
+    K = np.asarray(K, dtype=np.float64)
+    H, W = comp.shape
+    if z.shape != (H, W):
+        raise InputError(f"depth: shape {z.shape}; expected {(H, W)}")
+    if K.shape != (3, 3) or not np.isfinite(K).all() or K[0, 0] <= 0:
+        raise InputError(f"K: {K.tolist()!r}; expected a 3x3 pinhole matrix")
+    ids, dense = np.unique(comp, return_inverse=True)  # dense ids; -1 (outside) stays first
+    dense = dense.reshape(H, W).astype(np.int64) - (1 if ids[0] < 0 else 0)
+    if ids[0] < 0:
+        ids = ids[1:]
+    count = len(ids)
+    if count < 2:
+        return comp
+    comp = dense
+    v, u = np.mgrid[0:H, 0:W].astype(np.float64)
+    ray = np.stack([u, v, np.ones_like(u)], axis=-1) @ np.linalg.inv(K).T  # z = 1
+    X = ray * z[..., None]
+    # Per face: area, mean normal, plane offset (median of n . X), centre in space, albedo.
+    inside = comp >= 0
+    c = comp[inside]
+    area = np.bincount(c, minlength=count)
+    nsum = np.stack([np.bincount(c, normals[inside][:, k], minlength=count) for k in range(3)], axis=1)
+    nface = nsum / np.maximum(np.linalg.norm(nsum, axis=1, keepdims=True), 1e-12)
+    known = inside & np.isfinite(z)
+    ck = comp[known]
+    nknown = np.bincount(ck, minlength=count)
+    offset = np.full(count, np.nan)
+    centre = np.full((count, 3), np.nan)
+    Xk = X[known]
+    dots = np.einsum("ic,ic->i", Xk, nface[ck])
+    order = np.argsort(ck, kind="stable")
+    groups = np.split(order, np.cumsum(nknown)[:-1])
+    for f in np.flatnonzero((area >= min_area) & (nknown >= min(10, min_area))):
+        offset[f] = np.median(dots[groups[f]])
+        centre[f] = np.median(Xk[groups[f]], axis=0)
+    if log_rho is not None:
+        rho = np.bincount(c, log_rho[inside], minlength=count) / np.maximum(area, 1)
+    usable = np.isfinite(offset)
+    comp = np.where(usable[np.maximum(comp, 0)] & (comp >= 0), comp, -1)  # slivers between faces do not join
+    # Boundary pixels between faces a, b: pixel p of a with a pixel of b within reach.
+    pairs, steps = [], []
+    for dv in range(-reach, reach + 1):
+        for du in range(-reach, reach + 1):
+            if (dv, du) <= (0, 0):
+                continue
+            a = comp[max(0, -dv):H - max(0, dv), max(0, -du):W - max(0, du)]
+            b = comp[max(0, dv):H - max(0, -dv), max(0, du):W - max(0, -du)]
+            touch = (a >= 0) & (b >= 0) & (a != b)
+            fa, fb = a[touch], b[touch]
+            ok = usable[fa] & usable[fb]
+            fa, fb = fa[ok], fb[ok]
+            r = ray[max(0, -dv):H - max(0, dv), max(0, -du):W - max(0, du)][touch][ok]
+            za = offset[fa] / np.einsum("ic,ic->i", r, nface[fa])
+            zb = offset[fb] / np.einsum("ic,ic->i", r, nface[fb])
+            lo, hi = np.minimum(fa, fb), np.maximum(fa, fb)
+            pairs.append(lo * count + hi)
+            steps.append(np.abs(za - zb))
+    if not pairs:
+        return comp
+    pairs, steps = np.concatenate(pairs), np.concatenate(steps)
+    order = np.argsort(pairs, kind="stable")
+    keys, length = np.unique(pairs[order], return_counts=True)
+    parent = np.arange(count)
+
+    def find(x):
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    for key, chunk in zip(keys, np.split(steps[order], np.cumsum(length)[:-1])):
+        if len(chunk) < 2 * reach + 1:
+            continue  # touching at a corner only
+        a, b = divmod(int(key), count)
+        if not np.median(chunk) <= max_step:
+            continue
+        if log_rho is not None and abs(rho[a] - rho[b]) > max_log_ratio:
+            continue
+        gap = centre[b] - centre[a]
+        if not (nface[a] @ gap < 0 and nface[b] @ -gap < 0):
+            continue  # concave: parts resting on each other, or a part on the floor
+        parent[find(a)] = find(b)
+    roots = np.array([find(f) for f in range(count)])
+    return np.where(comp >= 0, roots[np.maximum(comp, 0)], -1)
 
 
 def _region(labels, k, normals):

@@ -94,3 +94,61 @@ def test_region_scores_on_known_masks():
 def test_bad_inputs_are_refused(solved, normals, albedo, message):
     with pytest.raises(InputError, match=message):
         label_regions(solved, normals, albedo)
+
+
+def _planes_scene(planes, K, H=60, W=80):
+    """Depth and normals of the nearest of several planes ``(n, d)``, ``n . X = d`` (camera frame)."""
+    v, u = np.mgrid[0:H, 0:W].astype(np.float64)
+    ray = np.stack([u, v, np.ones_like(u)], axis=-1) @ np.linalg.inv(K).T
+    z = np.full((H, W), np.inf)
+    normals = np.zeros((H, W, 3))
+    owner = np.full((H, W), -1)
+    for k, (n, d, mask) in enumerate(planes):
+        zk = d / (ray @ n)
+        nearer = mask & (zk > 0) & (zk < z)
+        z[nearer], normals[nearer], owner[nearer] = zk[nearer], n, k
+    return z, normals, owner
+
+
+K = np.array([[150.0, 0, 39.5], [0, 150.0, 29.5], [0, 0, 1]])
+
+
+def unit(v):
+    v = np.asarray(v, dtype=np.float64)
+    return v / np.linalg.norm(v)
+
+
+def test_two_faces_of_one_part_meeting_in_a_convex_edge_are_grouped():
+    # a roof ridge 0.5 m away along the image's v = 30 row: two faces tilted +-30 deg
+    H, W = 60, 80
+    v = np.mgrid[0:H, 0:W][0]
+    up, down = unit([0, -math.sin(math.radians(30)), -math.cos(math.radians(30))]), \
+        unit([0, math.sin(math.radians(30)), -math.cos(math.radians(30))])
+    ridge = np.array([0.0, 0.0, 0.5])  # a point on the edge (image centre row)
+    z, normals, owner = _planes_scene([(up, up @ ridge, v < 30), (down, down @ ridge, v >= 30)], K)
+    solved = np.isfinite(z)
+    faces, regions = label_regions(solved, normals)
+    assert len(regions) == 2  # without depth: one region per face
+    labels, regions = label_regions(solved, normals, depth=z, K=K)
+    assert len(regions) == 1 and regions[0].area == H * W
+    # the same two faces as a valley (concave: a part resting on another) stay apart
+    z, normals, owner = _planes_scene([(down, down @ ridge, v < 30), (up, up @ ridge, v >= 30)], K)
+    labels, regions = label_regions(np.isfinite(z), normals, depth=z, K=K)
+    assert len(regions) == 2
+
+
+def test_an_occluding_boundary_is_not_grouped():
+    # a part's face 2 cm in front of another part's differently tilted face, touching in the image
+    H, W = 60, 80
+    u = np.mgrid[0:H, 0:W][1]
+    front, back = unit([-0.5, 0, -1]), unit([0.5, 0, -1])
+    edge = np.array([0.0, 0.0, 0.5])
+    z, normals, owner = _planes_scene([(front, front @ edge, u < 40), (back, back @ (edge + [0, 0, 0.02]), u >= 40)], K)
+    # from the camera this is a convex-looking pair, but the planes do not meet where they touch
+    labels, regions = label_regions(np.isfinite(z), normals, depth=z, K=K)
+    assert len(regions) == 2
+    assert len(np.unique(labels[owner == 0])) == 1 and len(np.unique(labels[owner == 1])) == 1
+    with pytest.raises(InputError, match="K: missing"):
+        label_regions(np.isfinite(z), normals, depth=z)
+    with pytest.raises(InputError, match="depth: shape"):
+        label_regions(np.isfinite(z), normals, depth=z[:10], K=K)
