@@ -96,8 +96,10 @@ def irradiance_vectors(images, depth, normals, solved, K, *, block=8):
                          f"({H}, {W}), ({H}, {W}, 3) and ({H}, {W}) bool, matching the images")
     if K.shape != (3, 3) or not np.isfinite(K).all() or K[0, 0] <= 0:
         raise InputError(f"K: {K.tolist()!r}; expected a 3x3 pinhole matrix with a positive focal length")
-    if not isinstance(block, int) or not 1 <= block <= min(H, W):
-        raise InputError(f"block: {block!r}; expected an integer from 1 to {min(H, W)}")
+    if not isinstance(block, int) or not 1 <= block <= min(H, W) // 2:
+        raise InputError(f"block: {block!r}; expected an integer from 1 to {min(H, W) // 2} (two blocks a side)")
+    if not np.isfinite(n[solved]).all():
+        raise InputError("normals: non-finite values where solved; expected unit normals")
     b = block
     Hb, Wb = H // b, W // b
     known = np.isfinite(z) & (z > 0)
@@ -119,8 +121,8 @@ def irradiance_vectors(images, depth, normals, solved, K, *, block=8):
     area = (zb / K[0, 0]) ** 2 * b * b / facing  # m^2 of surface per block
     Ib = I[:, :Hb * b, :Wb * b].reshape(L, Hb, b, Wb, b).mean(axis=(2, 4)).reshape(L, -1)
 
-    # Receivers: blocks with a solved pixel, and their neighbours (for the interpolation);
-    # sources: blocks that are lit under some light.
+    # Receivers: blocks with a solved pixel (the others take their nearest receiver's value,
+    # for the interpolation); sources: blocks that are lit under some light.
     from scipy import ndimage
 
     recv = (ncount > 0).ravel()

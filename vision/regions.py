@@ -157,6 +157,9 @@ def _group_faces(comp, normals, log_rho, depth, K, *, min_area, max_step, max_lo
         raise InputError(f"depth: shape {z.shape}; expected {(H, W)}")
     if K.shape != (3, 3) or not np.isfinite(K).all() or K[0, 0] <= 0:
         raise InputError(f"K: {K.tolist()!r}; expected a 3x3 pinhole matrix")
+    if not (isinstance(reach, int) and 1 <= reach < min(H, W)) or not max_step > 0:
+        raise InputError(f"reach {reach!r}, max_step {max_step!r}: expected 1 <= reach < {min(H, W)} pixels and "
+                         "a positive step in metres")
     ids, dense = np.unique(comp, return_inverse=True)  # dense ids; -1 (outside) stays first
     dense = dense.reshape(H, W).astype(np.int64) - (1 if ids[0] < 0 else 0)
     if ids[0] < 0:
@@ -189,7 +192,8 @@ def _group_faces(comp, normals, log_rho, depth, K, *, min_area, max_step, max_lo
     if log_rho is not None:
         rho = np.bincount(c, log_rho[inside], minlength=count) / np.maximum(area, 1)
     usable = np.isfinite(offset)
-    comp = np.where(usable[np.maximum(comp, 0)] & (comp >= 0), comp, -1)  # slivers between faces do not join
+    faces = comp
+    comp = np.where(usable[np.maximum(comp, 0)] & (comp >= 0), comp, -1)  # slivers (and faces without depth) join nothing
     # Boundary pixels between faces a, b: pixel p of a with a pixel of b within reach.
     pairs, steps = [], []
     for dv in range(-reach, reach + 1):
@@ -230,11 +234,12 @@ def _group_faces(comp, normals, log_rho, depth, K, *, min_area, max_step, max_lo
         if log_rho is not None and abs(rho[a] - rho[b]) > max_log_ratio:
             continue
         gap = centre[b] - centre[a]
-        if not (nface[a] @ gap < 0 and nface[b] @ -gap < 0):
-            continue  # concave: parts resting on each other, or a part on the floor
+        margin = 0.1 * np.linalg.norm(gap)  # about 6 deg: coplanar faces of two parts are not a convex edge
+        if not (nface[a] @ gap < -margin and nface[b] @ -gap < -margin):
+            continue  # concave or flat: parts resting on each other, side by side, or on the floor
         parent[find(a)] = find(b)
     roots = np.array([find(f) for f in range(count)])
-    return np.where(comp >= 0, roots[np.maximum(comp, 0)], -1)
+    return np.where(faces >= 0, roots[np.maximum(faces, 0)], -1)
 
 
 def _region(labels, k, normals):

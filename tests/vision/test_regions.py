@@ -152,3 +152,16 @@ def test_an_occluding_boundary_is_not_grouped():
         label_regions(np.isfinite(z), normals, depth=z)
     with pytest.raises(InputError, match="depth: shape"):
         label_regions(np.isfinite(z), normals, depth=z[:10], K=K)
+
+
+def test_a_face_without_depth_keeps_its_region():
+    solved = np.ones((40, 40), bool)
+    normals = np.zeros((40, 40, 3))
+    normals[:, :20] = tilted(30)
+    normals[:, 20:] = tilted(-30)
+    depth = np.full((40, 40), 0.5)
+    depth[:, 20:] = np.nan  # stereo found nothing on the second face
+    labels, regions = label_regions(solved, normals, depth=depth, K=K)
+    assert len(regions) == 2 and (labels > 0).all()
+    with pytest.raises(InputError, match="reach"):
+        label_regions(solved, normals, depth=depth, K=K, reach=40)
