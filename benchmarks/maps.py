@@ -47,7 +47,8 @@ CONFIGS = {
 def run(scenes, count, preset, configs):
     from sim.scene_folder import render_scene
     from vision.evaluate import evaluate_maps
-    from vision.maps import compute_maps
+    from vision.maps import compute_maps, depth_range
+    from vision.stereo import needle_stereo_depth
 
     parts = {PART: load_part(PART)}
     rows = []
@@ -61,8 +62,15 @@ def run(scenes, count, preset, configs):
             t0 = time.perf_counter()
             maps = compute_maps(*args)
             seconds = time.perf_counter() - t0
-            m = evaluate_maps(maps, scene.truths, scene.instances)
+            m = evaluate_maps(maps, scene.truths, scene.instances, camera=scene.cameras[0], bin_spec=recipe.bin)
             plain = evaluate_maps(compute_maps(*args, interreflection=False), scene.truths, scene.instances)
+            t0 = scene.truths[0]
+            zr = depth_range(scene.cameras[0], recipe.bin)
+            nd = needle_stereo_depth(maps.needles[0], maps.needles[1], scene.cameras[0], scene.cameras[1], z_range=zr)
+            parts = t0.instances >= 0
+            sp = maps.needles[0].solved & parts
+            known = np.isfinite(nd)
+            nerr = np.abs(nd - t0.depth) * 1e3
             n, d, r, e = m["needle"][0], m["depth"], m["regions"], m["edges"]
             p = plain["needle"][0]
             rows.append({
@@ -86,6 +94,12 @@ def run(scenes, count, preset, configs):
                 "depth_coverage_of_solved_parts": d["coverage_of_solved_parts"],
                 "depth_median_mm_solved": d["error_mm"]["median"], "depth_coverage_of_solved": d["coverage_of_solved"],
                 "depth_median_mm_parts": d["error_mm_parts"]["median"], "depth_coverage_of_parts": d["coverage_of_parts"],
+                "depth_median_mm_solved_in_bin": d["error_mm_solved_in_bin"]["median"],
+                "depth_coverage_of_solved_in_bin": d["coverage_of_solved_in_bin"],
+                "needle_stereo_median_mm_solved_parts": float(np.median(nerr[known & sp])) if (known & sp).any() else None,
+                "needle_stereo_coverage_of_solved_parts": float((known & sp).sum() / max(sp.sum(), 1)),
+                "needle_stereo_median_mm_parts": float(np.median(nerr[known & parts])) if (known & parts).any() else None,
+                "needle_stereo_coverage_of_parts": float((known & parts).sum() / max(parts.sum(), 1)),
             })
             logging.info("%s seed %d: %s", config, seed, {k: round(v, 3) if isinstance(v, float) else v
                                                           for k, v in rows[-1].items()})
@@ -131,10 +145,16 @@ def report(res):
                   f"| edges | recall / precision (2 px) | {med('edge_recall'):.2f} / {med('edge_precision'):.2f} |",
                   f"| depth | error median, coverage: solved part pixels | {med('depth_median_mm_solved_parts'):.2f} mm, "
                   f"{100 * med('depth_coverage_of_solved_parts'):.0f}% |",
-                  f"| depth | the same over all solved pixels | {med('depth_median_mm_solved'):.2f} mm, "
-                  f"{100 * med('depth_coverage_of_solved'):.0f}% |",
+                  f"| depth | the same over the solved pixels inside the bin | "
+                  f"{med('depth_median_mm_solved_in_bin'):.2f} mm, {100 * med('depth_coverage_of_solved_in_bin'):.0f}% |",
+                  f"| depth | the same over all solved pixels (the ground around the bin too) | "
+                  f"{med('depth_median_mm_solved'):.2f} mm, {100 * med('depth_coverage_of_solved'):.0f}% |",
                   f"| depth | the same over all part pixels | {med('depth_median_mm_parts'):.2f} mm, "
                   f"{100 * med('depth_coverage_of_parts'):.0f}% |",
+                  f"| depth, matching needle maps | solved part pixels; all part pixels | "
+                  f"{med('needle_stereo_median_mm_solved_parts'):.2f} mm, "
+                  f"{100 * med('needle_stereo_coverage_of_solved_parts'):.0f}%; "
+                  f"{med('needle_stereo_median_mm_parts'):.2f} mm, {100 * med('needle_stereo_coverage_of_parts'):.0f}% |",
                   f"| time | all maps of a scene, median / max | {med('seconds'):.2f} / "
                   f"{max(r['seconds'] for r in rs):.2f} s |", ""]
     lines += ["Targets (issue 4): " + "; ".join(f"{k} {v}" for k, v in res["targets"].items())]

@@ -240,7 +240,7 @@ def cmd_maps(args):
         t0 = time.perf_counter()
         maps = compute_maps(scene.images, scene.cameras, scene.lights, scene.recipe.bin)
         seconds = time.perf_counter() - t0
-        metrics = evaluate_maps(maps, scene.truths, scene.instances)
+        metrics = evaluate_maps(maps, scene.truths, scene.instances, camera=scene.cameras[0], bin_spec=scene.recipe.bin)
         buf = io.BytesIO()
         np.savez_compressed(buf, **{f"cam{c}_{k}": getattr(n, k) for c, n in enumerate(maps.needles)
                                     for k in ("normals", "albedo", "solved")},
@@ -274,7 +274,9 @@ def cmd_maps(args):
     print(f"  edges: recall {num(e['recall'], '.2f')}, precision {num(e['precision'], '.2f')} (within 2 px)")
     print(f"  depth: error median {num(d['error_mm_solved_parts']['median'], '.2f')} mm over "
           f"{num(d['coverage_of_solved_parts'], '.1%')} of solved part pixels; "
-          f"{num(d['error_mm_parts']['median'], '.2f')} mm over {num(d['coverage_of_parts'], '.1%')} of all part pixels")
+          f"{num(d['error_mm_parts']['median'], '.2f')} mm over {num(d['coverage_of_parts'], '.1%')} of all part pixels; "
+          f"{num(d['error_mm_solved_in_bin']['median'], '.2f')} mm over {num(d['coverage_of_solved_in_bin'], '.1%')} "
+          "of the solved pixels in the bin")
     print(f"wrote {args.out}/ ({', '.join(MAPS_FILES)})")
     return EXIT_OK
 

@@ -14,7 +14,23 @@ def _stats(values):
     return {"median": float(np.median(values)), "p90": float(np.percentile(values, 90)), "count": int(values.size)}
 
 
-def evaluate_maps(maps, truths, instances, *, min_visible=0.5, iou_threshold=0.8):
+def bin_workspace(camera, depth, bin_spec):
+    """``(H, W) bool``: pixels whose true surface point lies inside the bin (floor, walls' inner
+    faces and everything in it), from the true z-depth of ``camera`` (the ground around the bin
+    and the walls' tops are out)."""
+    H, W = depth.shape
+    u, v = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
+    rays = np.stack([u, v, np.ones_like(u)], axis=-1) @ np.linalg.inv(camera.K).T
+    X = rays * depth[..., None]
+    Xw = X @ camera.T_world_cam[:3, :3].T + camera.T_world_cam[:3, 3]
+    lx, ly, h = bin_spec.inner_size
+    eps = 1e-3
+    with np.errstate(invalid="ignore"):
+        return ((np.abs(Xw[..., 0]) <= lx / 2 + eps) & (np.abs(Xw[..., 1]) <= ly / 2 + eps)
+                & (Xw[..., 2] >= -eps) & (Xw[..., 2] <= h - eps))
+
+
+def evaluate_maps(maps, truths, instances, *, min_visible=0.5, iou_threshold=0.8, camera=None, bin_spec=None):
     """Scores of :class:`vision.maps.Maps` against a scene's ground truth.
 
     Parameters
@@ -39,7 +55,9 @@ def evaluate_maps(maps, truths, instances, *, min_visible=0.5, iou_threshold=0.8
         under-segmentation; and the matched fraction of the candidates of which at least
         ``min_visible`` of the visible pixels are detectable), ``edges`` (recall, precision within
         2 px), ``depth`` (error in mm over solved pixels with a depth, and coverage of solved
-        pixels; the same over solved part pixels and over all part pixels).
+        pixels; the same over solved part pixels and over all part pixels; given ``camera``
+        (camera 0) and ``bin_spec``, also over the solved pixels inside the bin, which leaves out
+        the ground around it).
     """
     out = {"needle": []}
     for needle, truth in zip(maps.needles, truths):
@@ -91,4 +109,8 @@ def evaluate_maps(maps, truths, instances, *, min_visible=0.5, iou_threshold=0.8
         "error_mm_parts": _stats(err[known & parts]),
         "coverage_of_parts": float((known & parts).sum() / max(parts.sum(), 1)),
     }
+    if camera is not None and bin_spec is not None:
+        sb = solved & bin_workspace(camera, t0.depth, bin_spec)
+        out["depth"]["error_mm_solved_in_bin"] = _stats(err[known & sb])
+        out["depth"]["coverage_of_solved_in_bin"] = float((known & sb).sum() / max(sb.sum(), 1))
     return out

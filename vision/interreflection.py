@@ -23,9 +23,10 @@ visible surfaces too.
 What it leaves out: surfaces the camera does not see (hidden faces, undersides), occlusion
 between ``p`` and ``q`` (no visibility test), and detail finer than a block (8x8 pixels by
 default, about 4.5 mm on a part at the default rig; ``V`` is interpolated between block
-centres). The geometry comes from the maps themselves: the stereo depth (holes filled from
-the nearest block that has one) and the needle map's normals, or the depth map's gradient
-where the needle map has none.
+centres). The geometry comes from the maps themselves: the stereo depth (a block's median, holes
+filled from the nearest block that has one) and the needle map's normals, or where it has
+none the depth map's gradient, moved onto the cone that the one light lighting the block
+allows.
 """
 
 import numpy as np
@@ -58,7 +59,8 @@ def _fill_nearest(a, valid):
     return a[tuple(index)]
 
 
-def irradiance_vectors(images, depth, normals, solved, K, *, block=8):
+def irradiance_vectors(images, depth, normals, solved, K, *, block=8, light_dirs=None, irradiance=None, albedo=None,
+                       min_radiance=0.08):
     """The irradiance vector ``V_k`` of every pixel from the visible surfaces, per light.
 
     Parameters
@@ -76,6 +78,14 @@ def irradiance_vectors(images, depth, normals, solved, K, *, block=8):
         The camera's intrinsics (OpenCV pinhole).
     block : int
         Pixels per block side: sources and receivers are blocks.
+    light_dirs, irradiance, albedo : optional
+        ``(L, 3)`` directions towards the lights (camera frame), ``(L,)`` W/m^2, and the
+        ``(H, W)`` albedo where ``solved``. Given, a block lit by one light only (a face turned
+        to one light, which shines on its neighbours under that light) gets the normal on the
+        cone ``n . s_k = pi I_k / (E_k rho)`` (with the nearest solved block's albedo) closest
+        to its depth-gradient normal, instead of the gradient normal itself.
+    min_radiance : float
+        Albedo times cosine counted as lit, for that test (as in photometric stereo).
 
     Returns
     -------
@@ -103,8 +113,11 @@ def irradiance_vectors(images, depth, normals, solved, K, *, block=8):
     b = block
     Hb, Wb = H // b, W // b
     known = np.isfinite(z) & (z > 0)
-    zb, count = _block_mean(z, known, b)
-    zb = _fill_nearest(zb, count > 0)
+    count = known[:Hb * b, :Wb * b].reshape(Hb, b, Wb, b).sum(axis=(1, 3))
+    cells = np.where(known, z, np.nan)[:Hb * b, :Wb * b].reshape(Hb, b, Wb, b).transpose(0, 2, 1, 3)
+    cells = np.sort(cells.reshape(Hb, Wb, b * b), axis=-1)  # NaN last
+    pick = np.maximum(count - 1, 0) // 2  # the (lower) median of the known values: an edge block keeps one surface
+    zb = _fill_nearest(np.take_along_axis(cells, pick[..., None], axis=-1)[..., 0], count > 0)
     vb, ub = np.mgrid[0:Hb, 0:Wb].astype(np.float64)
     pix = np.stack([ub * b + (b - 1) / 2, vb * b + (b - 1) / 2, np.ones_like(ub)], axis=-1)
     ray = pix @ np.linalg.inv(K).T  # z = 1
@@ -114,12 +127,16 @@ def irradiance_vectors(images, depth, normals, solved, K, *, block=8):
     grad /= np.maximum(np.linalg.norm(grad, axis=-1, keepdims=True), 1e-12)
     grad *= np.where(grad[..., 2:] > 0, -1.0, 1.0)  # towards the camera
     needle, ncount = _block_mean(np.where(solved[..., None], n, 0.0), solved, b)
-    nb = np.where((ncount > b * b // 4)[..., None], needle, grad)
+    unsolved = ncount <= b * b // 4
+    nb = np.where(unsolved[..., None], grad, needle)
     nb /= np.maximum(np.linalg.norm(nb, axis=-1, keepdims=True), 1e-12)
+    Iblocks = I[:, :Hb * b, :Wb * b].reshape(L, Hb, b, Wb, b).mean(axis=(2, 4))
+    if light_dirs is not None:
+        nb = _one_light_normals(nb, unsolved, Iblocks, solved, albedo, light_dirs, irradiance, b, min_radiance)
     view = ray / np.linalg.norm(ray, axis=-1, keepdims=True)
     facing = np.maximum(np.abs(np.einsum("hwc,hwc->hw", nb, view)), 0.1)
     area = (zb / K[0, 0]) ** 2 * b * b / facing  # m^2 of surface per block
-    Ib = I[:, :Hb * b, :Wb * b].reshape(L, Hb, b, Wb, b).mean(axis=(2, 4)).reshape(L, -1)
+    Ib = Iblocks.reshape(L, -1)
 
     # Receivers: blocks with a solved pixel (the others take their nearest receiver's value,
     # for the interpolation); sources: blocks that are lit under some light.
@@ -150,6 +167,33 @@ def irradiance_vectors(images, depth, normals, solved, K, *, block=8):
         index = ndimage.distance_transform_edt(~recv.reshape(Hb, Wb), return_distances=False, return_indices=True)
         V = V.reshape(L, Hb, Wb, 3)[:, index[0], index[1]].reshape(L, Hb * Wb, 3)
     return _upsample(V.reshape(L, Hb, Wb, 3), H, W, b)
+
+
+def _one_light_normals(nb, unsolved, Iblocks, solved, albedo, light_dirs, irradiance, b, min_radiance):
+    """Normals of the unsolved blocks lit by exactly one light, moved onto that light's cone."""
+    L = Iblocks.shape[0]
+    S = np.asarray(light_dirs, dtype=np.float64)
+    E = np.asarray(irradiance, dtype=np.float64).reshape(-1)
+    rho = np.asarray(albedo, dtype=np.float64) if albedo is not None else None
+    if S.shape != (L, 3) or E.shape != (L,) or rho is None or rho.shape != solved.shape:
+        raise InputError(f"light_dirs {S.shape}, irradiance {E.shape}, albedo "
+                         f"{None if rho is None else rho.shape}: expected ({L}, 3), ({L},) and {solved.shape}, "
+                         "all three together")
+    ok = solved & np.isfinite(rho)
+    if not ok.any():
+        return nb
+    rb, rc = _block_mean(np.where(ok, rho, 0.0), ok, b)
+    rb = _fill_nearest(rb, rc > 0)
+    shaded = np.pi * Iblocks / E[:, None, None]  # albedo times cosine, where lit
+    lit = shaded >= min_radiance
+    one = unsolved & (lit.sum(axis=0) == 1)
+    k = np.argmax(lit, axis=0)
+    s_k = S[k]
+    c = np.clip(np.take_along_axis(shaded, k[None], axis=0)[0] / np.maximum(rb, 1e-3), 0.0, 1.0)
+    g = nb - np.einsum("hwc,hwc->hw", nb, s_k)[..., None] * s_k
+    g /= np.maximum(np.linalg.norm(g, axis=-1, keepdims=True), 1e-12)
+    cone = c[..., None] * s_k + np.sqrt(1.0 - c**2)[..., None] * g
+    return np.where(one[..., None], cone, nb)
 
 
 def _upsample(V, H, W, b):

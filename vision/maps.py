@@ -90,7 +90,8 @@ def compute_maps(images, cameras, lights, bin_spec, *, interreflection=True):
     S = [light_directions(cam, lights) for cam in cameras]
     plain = [photometric_stereo(I[c], S[c], E) for c in range(len(cameras))]
     depth = stereo_depth(I[0], I[1], cameras[0], cameras[1], z_range=depth_range(cameras[0], bin_spec))
-    indirect = irradiance_vectors(I[0], depth, plain[0].normals, plain[0].solved, cameras[0].K) if interreflection else None
+    indirect = (irradiance_vectors(I[0], depth, plain[0].normals, plain[0].solved, cameras[0].K, light_dirs=S[0],
+                                   irradiance=E, albedo=plain[0].albedo) if interreflection else None)
     needles = (photometric_stereo(I[0], S[0], E, indirect=indirect) if interreflection else plain[0], plain[1])
     labels, regions = label_regions(needles[0].solved, needles[0].normals, needles[0].albedo, depth=depth,
                                     K=cameras[0].K)

@@ -115,7 +115,6 @@ def stereo_depth(images0, images1, cam0, cam1, *, z_range, block=5, uniqueness=1
     depth : (H, W) float32
         Metres along camera 0's z; NaN where the matcher found nothing trustworthy.
     """
-    import cv2
 
     I0, I1 = np.asarray(images0), np.asarray(images1)
     if I0.ndim != 3 or I0.shape != I1.shape or not 1 <= I0.shape[0] <= 3:
@@ -138,14 +137,61 @@ def stereo_depth(images0, images1, cam0, cam1, *, z_range, block=5, uniqueness=1
         raise InputError(f"block: {block!r}; expected an odd number of pixels")
     if not (isinstance(uniqueness, int) and 0 <= uniqueness <= 100):
         raise InputError(f"uniqueness: {uniqueness!r}; expected 0 to 100 percent")
+    top = float(np.percentile(np.concatenate([I0.ravel(), I1.ravel()]), 99)) or 1.0
+    return _match(I0, I1, cam0, cam1, lambda x: _code8(x, top), z_near, z_far, block, uniqueness)
+
+
+def needle_stereo_depth(needle0, needle1, cam0, cam1, *, z_range, block=5, uniqueness=10):
+    """z-depth in camera 0's frame from the two cameras' needle maps instead of their images.
+
+    The same surface point has the same world-frame normal and the same albedo in both
+    needle maps, so the images matched are ``(n_x, n_y)`` in the world frame and the albedo;
+    pixels not solved are 0 in both (a shadow is the same surface in both cameras, since
+    the lights are shared). Inside a planar face there is still nothing to match.
+    ``benchmarks/results/maps.md`` compares it with :func:`stereo_depth`.
+
+    Parameters
+    ----------
+    needle0, needle1 : vision.needle.NeedleMap
+        Each in its own camera's frame.
+    cam0, cam1, z_range, block, uniqueness
+        As :func:`stereo_depth`.
+
+    Returns
+    -------
+    depth : (H, W) float32
+        As :func:`stereo_depth`.
+    """
+    def features(nm, cam):
+        if nm.solved.shape != (cam.height, cam.width):
+            raise InputError(f"needle map: {nm.solved.shape} pixels; expected camera {cam.name}'s "
+                             f"{(cam.height, cam.width)}")
+        nw = nm.normals.astype(np.float64) @ cam.T_world_cam[:3, :3].T
+        f = np.stack([(nw[..., 0] + 1) / 2, (nw[..., 1] + 1) / 2, np.nan_to_num(nm.albedo) / 1.2])
+        return np.where(nm.solved, f, 0.0)
+
+    def code(x):
+        return np.ascontiguousarray(np.moveaxis(np.round(np.clip(x, 0, 1) * 255).astype(np.uint8), 0, -1))
+
+    z_near, z_far = (float(z) for z in z_range)
+    if not 0 < z_near < z_far:
+        raise InputError(f"z_range: {z_range!r}; expected 0 < near < far metres")
+    return _match(features(needle0, cam0), features(needle1, cam1), cam0, cam1, code, z_near, z_far, block,
+                  uniqueness)
+
+
+def _match(I0, I1, cam0, cam1, code, z_near, z_far, block, uniqueness):
+    """Rectify two (C, H, W) stacks, code them to 8 bits with ``code``, match, triangulate."""
+    import cv2
+
     rect = rectify(cam0, cam1)
     if rect.baseline <= 0:
         raise InputError(f"cameras {cam0.name} and {cam1.name}: {cam1.name} is left of {cam0.name}; expected the "
                          "second camera to the right of the first (swap them)")
     size = rect.size
-    top = float(np.percentile(np.concatenate([I0.ravel(), I1.ravel()]), 99)) or 1.0
-    r0 = _code8(_warp(I0, cam0.K, rect.R0, rect.P0, size), top)
-    r1 = _code8(_warp(I1, cam1.K, rect.R1, rect.P1, size), top)
+    r0 = code(_warp(I0, cam0.K, rect.R0, rect.P0, size))
+    r1 = code(_warp(I1, cam1.K, rect.R1, rect.P1, size))
+    z_range = (z_near, z_far)
     fb = rect.focal * rect.baseline
     d_min = int(np.floor((fb / z_far + rect.offset) / 16) * 16)
     n_disp = int(np.ceil((fb / z_near + rect.offset - d_min) / 16) * 16)

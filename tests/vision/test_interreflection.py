@@ -51,11 +51,13 @@ def test_irradiance_from_a_lit_face_of_a_groove_matches_the_view_factor():
     expected = math.pi * perpendicular_plates_view_factor(width, width, 2 * L_HALF)
     assert received == pytest.approx(expected, rel=0.1)
     # the lit face receives nothing from the dark one (but for the blocks that straddle the
-    # fold, whose light is interpolated, and float32 rounding between coplanar blocks)
+    # fold, whose light is interpolated, the blocks at the face's outer border, which take the
+    # median depth of face and background, and float32 rounding between coplanar blocks)
     from scipy import ndimage
 
     far = (face == 1) & ~ndimage.binary_dilation(face == 0, iterations=12)
-    assert np.abs(np.einsum("hwc,hwc->hw", V[0], normals)[far]).max() < 1e-3 * received
+    back = np.abs(np.einsum("hwc,hwc->hw", V[0], normals)[far])
+    assert back.mean() < 1e-3 * received and back.max() < 0.05 * received
     # linear in the sources' radiance (to float32 rounding, which the sums amplify where sources are near)
     V2 = irradiance_vectors(2.5 * images, z, normals, face >= 0, K, block=4)
     assert np.allclose(V2, 2.5 * V, rtol=1e-2, atol=1e-3 * np.abs(V2).max())
@@ -99,3 +101,29 @@ def test_bad_inputs_are_refused():
         irradiance_vectors(images, np.full_like(z, np.nan), normals, face >= 0, K)
     with pytest.raises(InputError, match="indirect: shape"):
         photometric_stereo(images + 0.1, np.eye(3), np.ones(3), indirect=np.zeros((3, 2, 2, 3)))
+
+
+def test_a_block_lit_by_one_light_gets_a_normal_on_that_lights_cone():
+    from vision.interreflection import _one_light_normals
+
+    b, Hb, Wb = 4, 2, 3
+    S = np.array([[0.0, 0.6, -0.8], [0.52, -0.3, -0.8], [-0.52, -0.3, -0.8]])
+    S /= np.linalg.norm(S, axis=1, keepdims=True)
+    E = np.full(3, math.pi)
+    unit = np.array([0.0, 0.0, -1.0])
+    gradient = np.tile(unit, (Hb, Wb, 1))  # the depth map says: facing the camera
+    solved = np.zeros((Hb * b, Wb * b), bool)
+    solved[:b, :b] = True  # one solved block gives the albedo
+    albedo = np.where(solved, 0.5, np.nan)
+    cos = 0.3
+    I = np.zeros((3, Hb, Wb))
+    I[0] = 0.5 * cos  # lit by light 0 only: rho cos E / pi
+    unsolved = ~solved[::b, ::b]
+    n = _one_light_normals(gradient, unsolved, I, solved, albedo, S, E, b, 0.08)
+    assert np.allclose(n[unsolved] @ S[0], cos)
+    assert np.allclose(np.linalg.norm(n, axis=-1), 1.0)
+    # on the cone, the normal nearest the gradient's: in the plane of s_0 and the gradient
+    assert np.allclose(np.cross(S[0], unit) @ n[unsolved].T, 0.0, atol=1e-12)
+    assert np.allclose(n[~unsolved], unit)  # solved blocks keep theirs
+    I[1] = 0.5 * 0.4  # lit by two lights: left alone
+    assert np.allclose(_one_light_normals(gradient, unsolved, I, solved, albedo, S, E, b, 0.08), gradient)

@@ -99,3 +99,30 @@ def test_swapped_cameras_and_impossible_ranges_are_refused():
         stereo_depth(i1, i0, cams[1], cams[0], z_range=(0.6, 1.0))
     with pytest.raises(InputError, match="do not fit a 640 px wide image"):
         stereo_depth(i0, i1, *cams, z_range=(0.01, 1.0))
+
+
+def test_needle_maps_with_known_disparity_give_the_depth():
+    from vision.needle import NeedleMap
+    from vision.stereo import needle_stereo_depth
+    import cv2
+
+    (cam0, cam1), f = parallel_pair()
+    rng = np.random.default_rng(7)
+    field = cv2.GaussianBlur(rng.random((150, 260, 3)).astype(np.float32), (0, 0), 1.5) - 0.5
+    normals = np.dstack([field[..., 0], field[..., 1], -np.ones((150, 260))]).astype(np.float64)
+    normals /= np.linalg.norm(normals, axis=-1, keepdims=True)  # a fronto-parallel plane with a relief
+    albedo = 0.5 + field[..., 2]
+    shift = int(round(f * 0.1 / 1.0))
+    z = f * 0.1 / shift
+
+    def needle(x0):
+        n = normals[:, x0:x0 + 200].astype(np.float32)
+        return NeedleMap(n, albedo[:, x0:x0 + 200].astype(np.float32), np.ones((150, 200), bool))
+
+    depth = needle_stereo_depth(needle(30), needle(30 + shift), cam0, cam1, z_range=(0.5, 2.0))
+    inner = depth[20:-20, 60:-20]
+    assert np.isfinite(inner).mean() > 0.95
+    assert np.nanmedian(np.abs(inner - z)) < 0.002
+    with pytest.raises(InputError, match="needle map: "):
+        needle_stereo_depth(needle(30), NeedleMap(normals[:10], albedo[:10], np.ones((10, 260), bool)), cam0, cam1,
+                            z_range=(0.5, 2.0))
