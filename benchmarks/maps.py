@@ -67,8 +67,8 @@ def run(scenes, count, preset, configs):
             t0 = scene.truths[0]
             zr = depth_range(scene.cameras[0], recipe.bin)
             nd = needle_stereo_depth(maps.needles[0], maps.needles[1], scene.cameras[0], scene.cameras[1], z_range=zr)
-            parts = t0.instances >= 0
-            sp = maps.needles[0].solved & parts
+            on_part = t0.instances >= 0
+            sp = maps.needles[0].solved & on_part
             known = np.isfinite(nd)
             nerr = np.abs(nd - t0.depth) * 1e3
             n, d, r, e = m["needle"][0], m["depth"], m["regions"], m["edges"]
@@ -98,8 +98,9 @@ def run(scenes, count, preset, configs):
                 "depth_coverage_of_solved_in_bin": d["coverage_of_solved_in_bin"],
                 "needle_stereo_median_mm_solved_parts": float(np.median(nerr[known & sp])) if (known & sp).any() else None,
                 "needle_stereo_coverage_of_solved_parts": float((known & sp).sum() / max(sp.sum(), 1)),
-                "needle_stereo_median_mm_parts": float(np.median(nerr[known & parts])) if (known & parts).any() else None,
-                "needle_stereo_coverage_of_parts": float((known & parts).sum() / max(parts.sum(), 1)),
+                "needle_stereo_median_mm_parts": (float(np.median(nerr[known & on_part])) if (known & on_part).any()
+                                                  else None),
+                "needle_stereo_coverage_of_parts": float((known & on_part).sum() / max(on_part.sum(), 1)),
             })
             logging.info("%s seed %d: %s", config, seed, {k: round(v, 3) if isinstance(v, float) else v
                                                           for k, v in rows[-1].items()})

@@ -235,17 +235,7 @@ class Renderer:
 
     # -- scenes ---------------------------------------------------------------
     def _mesh(self, key, s):
-        mi = self.mi
-        props = mi.Properties()
-        props["bsdf"] = mi.load_dict(s.material.to_mitsuba())
-        mesh = mi.Mesh(key, vertex_count=len(s.vertices), face_count=len(s.faces), has_vertex_normals=True,
-                       props=props)
-        params = mi.traverse(mesh)
-        for name, values, dtype in (("vertex_positions", s.vertices, np.float32), ("faces", s.faces, np.uint32),
-                                    ("vertex_normals", s.normals, np.float32)):
-            params[name] = type(params[name])(np.asarray(values, dtype=dtype).ravel())  # the variant's buffer type
-        params.update()
-        return mesh
+        return _mitsuba_mesh(self.mi, key, s)
 
     def _sensor(self, cam):
         mi, q = self.mi, self.quality
@@ -336,17 +326,82 @@ class Renderer:
         return out
 
 
+def _mitsuba_mesh(mi, key, s):
+    """A ``mi.Mesh`` of :class:`Surface` ``s``, triangles in ``s.faces`` order."""
+    props = mi.Properties()
+    props["bsdf"] = mi.load_dict(s.material.to_mitsuba())
+    mesh = mi.Mesh(key, vertex_count=len(s.vertices), face_count=len(s.faces), has_vertex_normals=True, props=props)
+    params = mi.traverse(mesh)
+    for name, values, dtype in (("vertex_positions", s.vertices, np.float32), ("faces", s.faces, np.uint32),
+                                ("vertex_normals", s.normals, np.float32)):
+        params[name] = type(params[name])(np.asarray(values, dtype=dtype).ravel())  # the variant's buffer type
+    params.update()
+    return mesh
+
+
+class RayCaster:
+    """Rays against a set of surfaces, with shadow tests towards distant lights (no rendering).
+
+    Parameters
+    ----------
+    surfaces : sequence of Surface
+    """
+
+    def __init__(self, surfaces):
+        self.mi, self.variant = mitsuba()
+        self.surfaces = tuple(surfaces)
+        meshes = {f"s_{k:05d}": _mitsuba_mesh(self.mi, f"s_{k:05d}", s) for k, s in enumerate(self.surfaces)}
+        self.scene = self.mi.load_dict({"type": "scene", **meshes}, optimize=False)
+        order = {id(m): k for k, m in enumerate(meshes.values())}
+        self._surface_of_shape = np.array([order.get(id(sh), -1) for sh in self.scene.shapes()], dtype=np.int64)
+        if (self._surface_of_shape < 0).any():  # Mitsuba returned new objects: match by name instead
+            names = list(meshes)
+            self._surface_of_shape = np.array([names.index(sh.id()) for sh in self.scene.shapes()], dtype=np.int64)
+
+    def cast(self, origins, directions, light_directions=()):
+        """Cast rays.
+
+        Parameters
+        ----------
+        origins : (N, 3) or (3,) float
+            Ray origins, the surfaces' frame, metres.
+        directions : (N, 3) float
+            Unit ray directions.
+        light_directions : (L, 3) float, optional
+            Unit directions towards distant lights; a hit is lit by one when it faces it and
+            nothing is in the way.
+
+        Returns
+        -------
+        dict
+            ``valid`` (N,) bool; ``t`` (N,) float64 distance; ``surface`` (N,) int64 index into
+            ``surfaces`` (-1: none); ``prim`` (N,) int64 triangle of that surface; ``n`` (N, 3)
+            float64 shading normal facing the ray; ``lit`` (L, N) bool.
+        """
+        from sim.rig import Light
+
+        d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+        lights = [Light(f"l{k}", "directional", np.asarray(s, dtype=np.float64), 1.0)
+                  for k, s in enumerate(np.asarray(light_directions, dtype=np.float64).reshape(-1, 3))]
+        hit = _cast(self.mi, self.scene, np.asarray(origins, dtype=np.float64), d, lights=lights)
+        hit["surface"] = np.where(hit["valid"], self._surface_of_shape[np.maximum(hit["shape"], 0)], -1)
+        if "lit" not in hit:
+            hit["lit"] = np.zeros((0, len(d)), dtype=bool)
+        return hit
+
+
 def _check_pinhole(cam):
     if not cam.is_centred_pinhole:
         raise InputError(f"camera {cam.name}: K {cam.K.tolist()}; expected square pixels and a centred principal point")
 
 
 def _cast(mi, scene, origin, dirs, *, lights=()):
-    """Cast rays from ``origin`` ((3,)) along ``dirs`` ((N, 3), unit, world).
+    """Cast rays from ``origin`` ((3,), or (N, 3) one per ray) along ``dirs`` ((N, 3), unit, world).
 
     Returns a dict of arrays: ``valid`` (N,) bool, ``t`` (N,) float64 distance, ``shape``
-    (N,) int64 index into ``scene.shapes()`` (-1: none), ``n`` (N, 3) float64 world shading normal facing the ray, and
-    with ``lights``, ``lit`` (L, N) bool.
+    (N,) int64 index into ``scene.shapes()`` (-1: none), ``prim`` (N,) int64 triangle index in
+    that shape (-1: none), ``n`` (N, 3) float64 world shading normal facing the ray, and with
+    ``lights``, ``lit`` (L, N) bool.
     """
     if mi.variant().startswith("scalar"):
         return _cast_scalar(mi, scene, origin, dirs, lights)
@@ -354,7 +409,7 @@ def _cast(mi, scene, origin, dirs, *, lights=()):
 
     n_rays = len(dirs)
     si = scene.ray_intersect(_rays(mi, origin, dirs))
-    dr.eval(si.t, si.n, si.sh_frame.n, si.shape)  # one kernel for everything read below
+    dr.eval(si.t, si.n, si.sh_frame.n, si.shape, si.prim_index)  # one kernel for everything read below
     valid = np.array(si.is_valid(), dtype=bool)
     n = np.stack([np.array(si.sh_frame.n[k], dtype=np.float64) for k in range(3)], axis=1)
     ng = np.stack([np.array(si.n[k], dtype=np.float64) for k in range(3)], axis=1)
@@ -365,7 +420,8 @@ def _cast(mi, scene, origin, dirs, *, lights=()):
     index_of = np.full(1 + max(registry.max(initial=0), *_registry_ids(mi, scene)), -1, dtype=np.int64)
     index_of[_registry_ids(mi, scene)] = np.arange(len(scene.shapes()))
     out = {"valid": valid, "t": np.where(valid, np.array(si.t, dtype=np.float64), np.inf),
-           "shape": np.where(valid, index_of[registry], -1), "n": n}
+           "shape": np.where(valid, index_of[registry], -1), "n": n,
+           "prim": np.where(valid, np.array(si.prim_index, dtype=np.int64), -1)}
     if lights:
         lit = np.zeros((len(lights), n_rays), dtype=bool)
         for k, light in enumerate(lights):
@@ -384,7 +440,8 @@ def _cast(mi, scene, origin, dirs, *, lights=()):
 
 def _rays(mi, origin, dirs):
     n_rays = len(dirs)
-    o = mi.Point3f(*[np.full(n_rays, origin[k], dtype=np.float32) for k in range(3)])
+    origin = np.broadcast_to(np.asarray(origin, dtype=np.float32), (n_rays, 3))
+    o = mi.Point3f(*[np.ascontiguousarray(origin[:, k]) for k in range(3)])
     d = mi.Vector3f(*[np.ascontiguousarray(dirs[:, k], dtype=np.float32) for k in range(3)])
     return mi.Ray3f(o, d)
 
@@ -408,21 +465,23 @@ def _cast_scalar(mi, scene, origin, dirs, lights):  # pragma: no cover - the las
     n_rays = len(dirs)
     index_of = {s.id(): k for k, s in enumerate(scene.shapes())}
     out = {"valid": np.zeros(n_rays, bool), "t": np.full(n_rays, np.inf), "shape": np.full(n_rays, -1, np.int64),
-           "n": np.zeros((n_rays, 3)), "lit": np.zeros((len(lights), n_rays), bool)}
-    o = mi.ScalarPoint3f(*map(float, origin))
+           "prim": np.full(n_rays, -1, np.int64), "n": np.zeros((n_rays, 3)),
+           "lit": np.zeros((len(lights), n_rays), bool)}
+    origins = np.broadcast_to(np.asarray(origin, dtype=np.float64), (n_rays, 3))
     for i in range(n_rays):
         d = dirs[i]
-        si = scene.ray_intersect(mi.Ray3f(o, mi.Vector3f(*map(float, d))))
+        si = scene.ray_intersect(mi.Ray3f(mi.ScalarPoint3f(*map(float, origins[i])), mi.Vector3f(*map(float, d))))
         if not si.is_valid():
             continue
         n, ng = np.array(si.sh_frame.n), np.array(si.n)
         if ng @ d > 0:
             n, ng = -n, -ng
         out["valid"][i], out["t"][i], out["shape"][i], out["n"][i] = True, si.t, index_of[si.shape.id()], n / np.linalg.norm(n)
+        out["prim"][i] = si.prim_index
         for k, light in enumerate(lights):
             if light.kind == "point":
                 ray = si.spawn_ray_to(mi.Point3f(*map(float, light.position)))
-                s = np.asarray(light.position) - (origin + d * si.t)
+                s = np.asarray(light.position) - (origins[i] + d * si.t)
             else:
                 ray = si.spawn_ray(mi.Vector3f(*map(float, light.direction)))
                 s = light.direction

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from scenes.errors import InputError
+from vision.features import mask_moments
 
 
 @dataclass(frozen=True, eq=False)
@@ -243,20 +244,11 @@ def _group_faces(comp, normals, log_rho, depth, K, *, min_area, max_step, max_lo
 
 
 def _region(labels, k, normals):
-    v, u = np.nonzero(labels == k)
-    cu, cv = u.mean(), v.mean()
-    du, dv = u - cu, v - cv
-    m = np.array([np.mean(du * du), np.mean(du * dv), np.mean(dv * dv)])
-    evals, evecs = np.linalg.eigh(np.array([[m[0], m[1]], [m[1], m[2]]]))
-    major = evecs[:, 1]
-    angle = float(np.arctan2(major[1], major[0]))
-    if angle <= -np.pi / 2:
-        angle += np.pi
-    elif angle > np.pi / 2:
-        angle -= np.pi
+    mask = labels == k
+    m = mask_moments(mask)
+    v, u = np.nonzero(mask)
     mean = normals[v, u].sum(axis=0)
-    return Region(k, int(len(u)), np.array([cu, cv]), m, angle,
-                  float(evals[0] / evals[1]) if evals[1] > 0 else 1.0, mean / np.linalg.norm(mean),
+    return Region(k, m.area, m.centroid, m.second, m.major_axis, m.elongation, mean / np.linalg.norm(mean),
                   (int(u.min()), int(v.min()), int(u.max()), int(v.max())))
 
 

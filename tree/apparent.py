@@ -1,0 +1,187 @@
+"""Apparent shapes: what the bench's sensor sees of the part alone from each viewer direction.
+
+A face is *detectable* where photometric stereo can determine its orientation: visible, lit by
+all three light sources (cast shadows of the part on itself included), and bright and
+square-on enough to pass the needle map's own tests (:func:`vision.needle.photometric_stereo`:
+albedo times cosine at least ``min_radiance`` under every light, incidence and viewing angles
+at most ``max_incidence_deg``). It is computed by casting rays through an orthographic image
+of the part (the part is small against the camera's distance) with the rig's light
+directions fixed in the camera frame, as the sensor has them. A face's label bit ``X_i`` of
+the paper's equation (1) is 1 when at least ``min_face_pixels`` of its pixels are detectable.
+
+Frames: the object frame (the part's, centred on its mass centre) and the viewer's camera frame
+(OpenCV: x right, y down, z forward), related by ``R_cam_obj`` (:func:`tree.dome.viewer_frame`).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from scenes.errors import InputError
+from tree.dome import viewer_frame
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """The sensor a tree is compiled for.
+
+    Attributes
+    ----------
+    light_dirs : (3, 3) tuple of float
+        Row k: unit direction towards light k, camera frame.
+    pixel : float
+        Metres of surface per pixel (the bench's camera at the bin).
+    albedo : float
+        The part's albedo assumed for the brightness tests.
+    min_radiance, max_incidence_deg : float
+        The needle map's thresholds.
+    min_face_pixels : int
+        Detectable pixels for a face to count as detectable (the regions' ``min_area``).
+    """
+
+    light_dirs: tuple
+    pixel: float
+    albedo: float = 0.6
+    min_radiance: float = 0.08
+    max_incidence_deg: float = 85.0
+    min_face_pixels: int = 20
+
+    def __post_init__(self):
+        S = np.asarray(self.light_dirs, dtype=np.float64)
+        if S.shape != (3, 3) or not np.allclose(np.linalg.norm(S, axis=1), 1.0, atol=1e-6):
+            raise InputError(f"sensor light_dirs: {np.asarray(self.light_dirs).tolist()!r}; expected three unit vectors")
+        if not (np.isfinite(self.pixel) and 1e-5 <= self.pixel <= 0.01):
+            raise InputError(f"sensor pixel: {self.pixel!r} m; expected 1e-5 to 0.01 m")
+        object.__setattr__(self, "light_dirs", tuple(tuple(float(x) for x in row) for row in S))
+
+    @classmethod
+    def from_rig(cls, rig_spec, preset="default", **kw):
+        """The sensor of a :class:`scenes.recipe.RigSpec`: camera 0's light directions, and its
+        pixel footprint on the bin floor at quality ``preset``."""
+        from sim.rig import build_rig
+        from vision.maps import light_directions
+
+        cameras, lights = build_rig(rig_spec, preset)
+        cam = cameras[0]
+        return cls(tuple(map(tuple, light_directions(cam, lights))), float(cam.centre[2] / cam.K[0, 0]), **kw)
+
+    def to_dict(self):
+        return {"light_dirs": [list(r) for r in self.light_dirs], "pixel": self.pixel, "albedo": self.albedo,
+                "min_radiance": self.min_radiance, "max_incidence_deg": self.max_incidence_deg,
+                "min_face_pixels": self.min_face_pixels}
+
+
+@dataclass(frozen=True, eq=False)
+class View:
+    """The part alone seen from one direction (orthographic).
+
+    Attributes
+    ----------
+    direction : (3,) float64
+        Object frame, from the part to the viewer.
+    R_cam_obj : (3, 3) float64
+    pixel : float
+        Metres per pixel.
+    face : (H, W) int32
+        CAD face id of the surface seen at each pixel, -1 where none.
+    normals : (H, W, 3) float32
+        Unit normals, camera frame (0 where none).
+    depth : (H, W) float32
+        Metres along the view from the image plane through the mass centre (NaN where none).
+    lit : (3, H, W) bool
+        Lit by each light.
+    detectable : (H, W) bool
+        Where photometric stereo determines the orientation: the binary map.
+    """
+
+    direction: np.ndarray
+    R_cam_obj: np.ndarray
+    pixel: float
+    face: np.ndarray
+    normals: np.ndarray
+    depth: np.ndarray
+    lit: np.ndarray
+    detectable: np.ndarray
+
+    def face_pixels(self, n_faces):
+        """``(visible, detectable)``: ``(n_faces,) int64`` pixels of each face."""
+        seen = self.face >= 0
+        return (np.bincount(self.face[seen], minlength=n_faces),
+                np.bincount(self.face[self.detectable], minlength=n_faces))
+
+
+@dataclass(frozen=True, eq=False)
+class ApparentShape:
+    """The label of one viewer direction.
+
+    Attributes
+    ----------
+    direction : (3,) float64
+    label : (F,) bool
+        ``X_i``: face i is detectable.
+    visible_area, detectable_area : (F,) float64
+        Square metres of each face's image (projected), seen and detectable.
+    """
+
+    direction: np.ndarray
+    label: np.ndarray
+    visible_area: np.ndarray
+    detectable_area: np.ndarray
+
+    @property
+    def sectional_area(self):
+        """Square metres of detectable image: the paper's sectional area."""
+        return float(self.detectable_area.sum())
+
+
+class Viewer:
+    """Renders :class:`View` of one part for one :class:`Sensor` (the ray caster built once)."""
+
+    def __init__(self, part, sensor):
+        from sim.render import Material, RayCaster, shading_mesh, Surface
+
+        self.part, self.sensor = part, sensor
+        v, f, n = shading_mesh(part)
+        self._caster = RayCaster([Surface(0, v, f, n, Material())])
+        self._face_ids = np.asarray(part.face_ids, dtype=np.int32)
+        self.radius = float(np.linalg.norm(np.asarray(part.mesh.vertices), axis=1).max())
+        self.size = 2 * int(np.ceil(1.05 * self.radius / sensor.pixel)) + 1
+
+    def view(self, direction, *, up=None, R_cam_obj=None):
+        """:class:`View` from ``direction`` ((3,), object frame); the rotation about it from
+        ``up`` (see :func:`tree.dome.viewer_frame`) or given as ``R_cam_obj``."""
+        R = viewer_frame(direction, up=up) if R_cam_obj is None else np.asarray(R_cam_obj, dtype=np.float64)
+        d = -R[2]  # towards the viewer
+        s = self.sensor
+        N = self.size
+        c = (np.arange(N) - (N - 1) / 2) * s.pixel
+        uu, vv = np.meshgrid(c, c)
+        origins = uu.reshape(-1, 1) * R[0] + vv.reshape(-1, 1) * R[1] + 2 * self.radius * d
+        S_cam = np.asarray(s.light_dirs)
+        S_obj = S_cam @ R  # rows: light directions in the object frame
+        hit = self._caster.cast(origins, np.broadcast_to(-d, origins.shape), S_obj)
+        valid = hit["valid"]
+        face = np.where(valid, self._face_ids[np.maximum(hit["prim"], 0)], -1).astype(np.int32)
+        n_cam = hit["n"] @ R.T
+        cos_light = n_cam @ S_cam.T  # (N*N, 3)
+        cos_min = np.cos(np.radians(s.max_incidence_deg))
+        detectable = (valid & hit["lit"].all(axis=0) & (s.albedo * cos_light >= s.min_radiance).all(axis=1)
+                      & (cos_light >= cos_min).all(axis=1) & (-n_cam[:, 2] >= cos_min))
+        depth = np.where(valid, hit["t"] - 2 * self.radius, np.nan)
+        return View(d, R, s.pixel, face.reshape(N, N), np.where(valid[:, None], n_cam, 0).astype(np.float32).reshape(N, N, 3),
+                    depth.astype(np.float32).reshape(N, N), hit["lit"].reshape(3, N, N), detectable.reshape(N, N))
+
+    def apparent_shape(self, view):
+        """:class:`ApparentShape` of a :class:`View`."""
+        F = len(self.part.faces)
+        visible, detectable = view.face_pixels(F)
+        px2 = view.pixel ** 2
+        return ApparentShape(view.direction, detectable >= self.sensor.min_face_pixels, visible * px2,
+                             detectable * px2)
+
+
+def apparent_shapes(part, sensor, directions):
+    """The :class:`ApparentShape` of ``part`` from each of ``directions`` ((N, 3), object frame)."""
+    d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+    viewer = Viewer(part, sensor)
+    return tuple(viewer.apparent_shape(viewer.view(x)) for x in d)
