@@ -70,3 +70,174 @@ def point_moments(points, weights=None):
     elif angle > np.pi / 2:
         angle -= np.pi
     return Moments(int(round(total)), c, m, angle, float(evals[0] / evals[1]) if evals[1] > 0 else 1.0)
+
+
+def deskew(normal):
+    """``(2, 2) float64``: the map from image offsets to offsets in the plane of a face with unit
+    ``normal`` (camera frame, facing the camera), under orthographic projection.
+
+    The image foreshortens a face along its tilt direction ``t`` (the normal's image-plane
+    part) by ``cos(tilt) = |n_z|``; this is the inverse, ``I + (1 / |n_z| - 1) t t^T``: the
+    paper's affine matrix from the surface orientation, inverted. Offsets keep the image's
+    axes, stretched along ``t``.
+    """
+    n = np.asarray(normal, dtype=np.float64).reshape(3)
+    norm = np.linalg.norm(n)
+    if not np.isfinite(norm) or norm < 1e-9:
+        raise InputError(f"normal: {n.tolist()!r}; expected a unit vector")
+    n = n / norm
+    cz = abs(n[2])
+    if cz < 0.05:
+        raise InputError(f"normal: {n.tolist()!r}; expected a face turned less than 87 deg from the camera")
+    t = n[:2]
+    tn = np.linalg.norm(t)
+    if tn < 1e-12:
+        return np.eye(2)
+    t = t / tn
+    return np.eye(2) + (1.0 / cz - 1.0) * np.outer(t, t)
+
+
+@dataclass(frozen=True)
+class FaceInertia:
+    """The original face inertia: the region's area and second moments in the plane of the face.
+
+    Attributes
+    ----------
+    area : float
+        Square metres of face.
+    moments : (2,) float64
+        Principal second moments per unit area, ascending, m^2.
+    major_axis : float
+        Radians, image frame (``atan2(dv, du)``), of the direction of the larger moment, mapped
+        back into the image.
+    elongation : float
+        ``moments[0] / moments[1]``.
+    """
+
+    area: float
+    moments: np.ndarray
+    major_axis: float
+    elongation: float
+
+
+def face_inertia(mask, normal, pixel):
+    """:class:`FaceInertia` of a region (``mask`` (H, W) bool) of a planar face of unit
+    ``normal`` (camera frame) seen with ``pixel`` metres per pixel (orthographic)."""
+    m = mask_moments(mask)
+    A = deskew(normal) * float(pixel)
+    M = np.array([[m.second[0], m.second[1]], [m.second[1], m.second[2]]])
+    Mf = A @ M @ A.T
+    evals, evecs = np.linalg.eigh(Mf)
+    major = np.linalg.solve(A, evecs[:, 1])  # back into image offsets
+    angle = float(np.arctan2(major[1], major[0]))
+    if angle <= -np.pi / 2:
+        angle += np.pi
+    elif angle > np.pi / 2:
+        angle -= np.pi
+    area = m.area * float(pixel) ** 2 * abs(np.linalg.det(deskew(normal)))
+    return FaceInertia(float(area), evals, angle, float(evals[0] / evals[1]) if evals[1] > 0 else 1.0)
+
+
+def face_shape(mask, normal, pixel, *, bins=36):
+    """The original face shape ``d(theta)``: ``(bins,) float64`` metres from the mass centre
+    to the boundary, the farthest boundary point in each angular bin of the face plane, theta
+    measured from the major axis (:func:`face_inertia`); bins without a boundary point take
+    their neighbours' mean. The axis has two ends: compare with the curve shifted by half
+    its length too."""
+    import cv2
+
+    mask = np.asarray(mask)
+    fi = face_inertia(mask, normal, pixel)
+    m = mask_moments(mask)
+    inner = cv2.erode(mask.astype(np.uint8), np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    v, u = np.nonzero(mask & ~inner.astype(bool))
+    A = deskew(normal) * float(pixel)
+    p = (np.stack([u - m.centroid[0], v - m.centroid[1]], axis=1)) @ A.T
+    axis = A @ np.array([np.cos(fi.major_axis), np.sin(fi.major_axis)])
+    axis /= np.linalg.norm(axis)
+    ortho = np.array([-axis[1], axis[0]])
+    theta = np.arctan2(p @ ortho, p @ axis) % (2 * np.pi)
+    r = np.linalg.norm(p, axis=1)
+    k = np.minimum((theta / (2 * np.pi) * bins).astype(int), bins - 1)
+    d = np.full(bins, np.nan)
+    np.fmax.at(d, k, r)
+    if np.isnan(d).all():
+        return np.zeros(bins)
+    for _ in range(bins):
+        gap = np.isnan(d)
+        if not gap.any():
+            break
+        d[gap] = np.nanmean(np.stack([np.roll(d, 1), np.roll(d, -1)]), axis=0)[gap]
+    return d
+
+
+def egi(normals, weights, directions):
+    """The extended Gaussian image: ``(D,) float64`` total weight of the normals nearest each
+    of the unit ``directions`` ((D, 3), e.g. a dome's centres).
+
+    Parameters
+    ----------
+    normals : (N, 3) float
+        Unit normals (any frame; ``directions`` in the same).
+    weights : (N,) float
+        Surface area of each, square metres (a needle map pixel: ``pixel^2 / |n_z|``).
+    """
+    n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    w = np.asarray(weights, dtype=np.float64).reshape(-1)
+    D = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+    if len(w) != len(n):
+        raise InputError(f"weights: {len(w)} values for {len(n)} normals; expected one each")
+    return np.bincount(np.argmax(n @ D.T, axis=1), weights=w, minlength=len(D)) if len(n) else np.zeros(len(D))
+
+
+def needle_areas(normals, pixel):
+    """``(N,) float64``: the surface area each needle map pixel sees, ``pixel^2 / |n_z|``
+    (orthographic), for unit camera-frame ``normals`` ((N, 3))."""
+    n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    return float(pixel) ** 2 / np.maximum(np.abs(n[:, 2]), 0.05)
+
+
+SURFACE_CLASSES = ("planar", "cylindrical", "elliptic", "hyperbolic")
+
+
+def surface_characteristics(normals, mask, pixel, *, sigma=2.0, planar_curvature=15.0):
+    """The surface characteristic distribution: ``(4,) float64`` fractions of the region's
+    pixels that are planar, cylindrical, elliptic and hyperbolic (:data:`SURFACE_CLASSES`),
+    from the Gaussian and mean curvature of the needle map.
+
+    The surface z(x, y) has gradient ``p = -n_x / n_z``, ``q = -n_y / n_z``; their derivatives
+    (over normals smoothed by ``sigma`` pixels) give the second fundamental form, so
+    ``K = (z_xx z_yy - z_xy^2) / (1 + p^2 + q^2)^2`` and
+    ``H = ((1 + q^2) z_xx - 2 p q z_xy + (1 + p^2) z_yy) / (2 (1 + p^2 + q^2)^1.5)``. A principal
+    curvature below ``planar_curvature`` (1/m: radius above 67 mm by default) counts as flat:
+    both flat is planar, one is cylindrical, else elliptic (K > 0) or hyperbolic (K < 0).
+    """
+    import cv2
+
+    n = np.asarray(normals, dtype=np.float64)
+    mask = np.asarray(mask, dtype=bool)
+    if n.shape != mask.shape + (3,):
+        raise InputError(f"normals {n.shape} and mask {mask.shape}: expected (H, W, 3) and (H, W)")
+    if not mask.any():
+        return np.zeros(4)
+    wts = cv2.GaussianBlur(mask.astype(np.float64), (0, 0), sigma)
+    sm = np.stack([cv2.GaussianBlur(np.where(mask, n[..., k], 0.0), (0, 0), sigma) for k in range(3)], axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sm = sm / wts[..., None]
+        nz = np.where(np.abs(sm[..., 2]) > 0.05, sm[..., 2], -0.05)
+        p, q = -sm[..., 0] / nz, -sm[..., 1] / nz
+    zxx, zxy = np.gradient(p, axis=1) / pixel, np.gradient(p, axis=0) / pixel
+    zyy = np.gradient(q, axis=0) / pixel
+    g = 1 + p**2 + q**2
+    K = (zxx * zyy - zxy**2) / g**2
+    H = ((1 + q**2) * zxx - 2 * p * q * zxy + (1 + p**2) * zyy) / (2 * g**1.5)
+    root = np.sqrt(np.maximum(H**2 - K, 0.0))
+    k1, k2 = np.abs(H + root), np.abs(H - root)
+    inner = cv2.erode(mask.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)  # derivatives need neighbours
+    use = inner if inner.any() else mask
+    flat1, flat2 = k1[use] < planar_curvature, k2[use] < planar_curvature
+    planar = flat1 & flat2
+    cyl = flat1 ^ flat2
+    kk = K[use]
+    counts = np.array([planar.sum(), cyl.sum(), (~planar & ~cyl & (kk > 0)).sum(), (~planar & ~cyl & (kk <= 0)).sum()])
+    return counts / max(counts.sum(), 1)
