@@ -100,6 +100,22 @@ def build_parser():
     p.add_argument("scene", metavar="SCENE_DIR", help="a scene folder written by binpick scene")
     p.add_argument("--out", required=True, metavar="DIR", help="folder for the maps, scores and pictures")
     p.set_defaults(func=cmd_maps)
+
+    p = sub.add_parser("compile", help="compile a part's interpretation tree for the sensor",
+                       description="Compile, from the CAD part alone, the interpretation tree the recognizer applies: "
+                                   "apparent shapes from the 60 dome directions under the rig's lights, shape groups, "
+                                   "representative attitudes, work models from synthetic maps with the bench's noise, "
+                                   "and measured rule adoption. Cached by part, rig and settings.")
+    _add_part_args(p)
+    p.add_argument("--recipe", metavar="FILE|NAME", help="take the light rig from this scene recipe (default: the "
+                                                           "default rig)")
+    p.add_argument("--samples", type=_int_at_least(2, "at least 2"), default=12,
+                   help="noisy observations per attitude (default: 12)")
+    p.add_argument("--seed", type=_int_at_least(0, "a seed >= 0"), default=0, help="random seed (default: 0)")
+    p.add_argument("--no-cache", action="store_true", help="compile even when a cached tree exists")
+    p.add_argument("--figures", metavar="DIR", help="also draw Fig. 1c, 1d, 1f and Fig. 2 into this folder")
+    p.add_argument("--out", required=True, metavar="TREE.json", help="tree file to write")
+    p.set_defaults(func=cmd_compile)
     return parser
 
 
@@ -278,6 +294,60 @@ def cmd_maps(args):
           f"{num(d['error_mm_solved_in_bin']['median'], '.2f')} mm over {num(d['coverage_of_solved_in_bin'], '.1%')} "
           "of the solved pixels in the bin")
     print(f"wrote {args.out}/ ({', '.join(MAPS_FILES)})")
+    return EXIT_OK
+
+
+FIGURE_FILES = ("fig1c-apparent-shapes.png", "fig1d-shape-groups.png", "fig1f-representatives.png",
+                "fig2-tree.png")
+
+
+def cmd_compile(args):
+    from scenes.files import atomic_write_bytes, staged_output_dir
+    from scenes.library import load_part
+    from sim.preview import encode_png
+    from tree.apparent import Sensor
+    from tree.compile import cached_tree
+    from tree.tree_file import save_tree
+
+    out = Path(args.out)
+    if out.exists() and out.is_dir():
+        raise InputError(f"--out {out}: a folder; expected the path of the tree file to write")
+    if not out.parent.exists():
+        raise InputError(f"--out {out}: folder {out.parent} does not exist; expected an existing folder")
+    from scenes.files import check_output_dir
+    from scenes.recipe import RigSpec, SceneRecipe
+
+    if args.figures:
+        check_output_dir(args.figures, owned=FIGURE_FILES)  # before the long work
+    part = load_part(args.part, units=args.units, density=args.density)
+    sensor = Sensor.from_rig(SceneRecipe.load(args.recipe).rig if args.recipe else RigSpec())
+    t0 = time.perf_counter()
+    tree, cached = cached_tree(part, sensor, cache=not args.no_cache, samples=args.samples, seed=args.seed,
+                               progress=lambda text: log.info("%s", text))
+    seconds = time.perf_counter() - t0
+    if args.figures:
+        from tree.apparent import Viewer
+        from tree.dome import dodecahedral_dome
+        from tree.figures import apparent_shapes_sheet, dome_sheet, representatives_sheet, tree_sheet
+        from tree.groups import shape_groups
+
+        viewer = Viewer(part, sensor)
+        dome = dodecahedral_dome()
+        views = [viewer.view(d) for d in dome.centres]
+        groups = shape_groups(part, [viewer.apparent_shape(v) for v in views], viewer)
+        pictures = (apparent_shapes_sheet(views, groups), dome_sheet(dome, groups),
+                    representatives_sheet(viewer, groups), tree_sheet(tree.root))
+        with staged_output_dir(args.figures, owned=FIGURE_FILES) as stage:
+            for name, picture in zip(FIGURE_FILES, pictures):
+                atomic_write_bytes(stage / name, encode_png(picture))
+    save_tree(tree, out)
+    st = tree.stats
+    print(f"tree of {part.name} ({'from the cache' if cached else f'compiled in {seconds:.1f} s'}): "
+          f"{st['shape_groups']} shape groups, {st['attitudes']} representative attitudes, depth {st['depth']}, "
+          f"rules {', '.join(st['rules_adopted']) or 'none'}")
+    for group in st["ambiguous"]:
+        print(f"  not separable: {' '.join(f'S{a + 1}' for a in group)} (beyond the scope of the method)")
+    print(f"wrote {out}" + (f" and {args.figures}/ ({', '.join(FIGURE_FILES)})" if args.figures else ""))
     return EXIT_OK
 
 

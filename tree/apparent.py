@@ -4,8 +4,8 @@ A face is *detectable* where photometric stereo can determine its orientation: v
 all three light sources (cast shadows of the part on itself included), and bright and
 square-on enough to pass the needle map's own tests (:func:`vision.needle.photometric_stereo`:
 albedo times cosine at least ``min_radiance`` under every light, incidence and viewing angles
-at most ``max_incidence_deg``). It is computed by casting rays through an orthographic image
-of the part (the part is small against the camera's distance) with the rig's light
+at most ``max_incidence_deg``). It is computed by casting rays from a pinhole camera at the
+sensor's distance and focal length, looking at the part's mass centre, with the rig's light
 directions fixed in the camera frame, as the sensor has them. A face's label bit ``X_i`` of
 the paper's equation (1) is 1 when at least ``min_face_pixels`` of its pixels are detectable.
 
@@ -30,7 +30,9 @@ class Sensor:
     light_dirs : (3, 3) tuple of float
         Row k: unit direction towards light k, camera frame.
     pixel : float
-        Metres of surface per pixel (the bench's camera at the bin).
+        Metres of surface per pixel at ``distance`` (the bench's camera at the bin).
+    distance : float
+        Metres from the camera to the part.
     albedo : float
         The part's albedo assumed for the brightness tests.
     min_radiance, max_incidence_deg : float
@@ -41,6 +43,7 @@ class Sensor:
 
     light_dirs: tuple
     pixel: float
+    distance: float = 0.85
     albedo: float = 0.6
     min_radiance: float = 0.08
     max_incidence_deg: float = 85.0
@@ -52,7 +55,14 @@ class Sensor:
             raise InputError(f"sensor light_dirs: {np.asarray(self.light_dirs).tolist()!r}; expected three unit vectors")
         if not (np.isfinite(self.pixel) and 1e-5 <= self.pixel <= 0.01):
             raise InputError(f"sensor pixel: {self.pixel!r} m; expected 1e-5 to 0.01 m")
+        if not (np.isfinite(self.distance) and 0.05 <= self.distance <= 10):
+            raise InputError(f"sensor distance: {self.distance!r} m; expected 0.05 to 10 m")
         object.__setattr__(self, "light_dirs", tuple(tuple(float(x) for x in row) for row in S))
+
+    @property
+    def focal(self):
+        """Pixels: the focal length that gives ``pixel`` at ``distance``."""
+        return self.distance / self.pixel
 
     @classmethod
     def from_rig(cls, rig_spec, preset="default", **kw):
@@ -63,31 +73,36 @@ class Sensor:
 
         cameras, lights = build_rig(rig_spec, preset)
         cam = cameras[0]
-        return cls(tuple(map(tuple, light_directions(cam, lights))), float(cam.centre[2] / cam.K[0, 0]), **kw)
+        height = float(cam.centre[2])
+        return cls(tuple(map(tuple, light_directions(cam, lights))), height / float(cam.K[0, 0]), height, **kw)
 
     def to_dict(self):
-        return {"light_dirs": [list(r) for r in self.light_dirs], "pixel": self.pixel, "albedo": self.albedo,
+        return {"light_dirs": [list(r) for r in self.light_dirs], "pixel": self.pixel, "distance": self.distance,
+                "albedo": self.albedo,
                 "min_radiance": self.min_radiance, "max_incidence_deg": self.max_incidence_deg,
                 "min_face_pixels": self.min_face_pixels}
 
 
 @dataclass(frozen=True, eq=False)
 class View:
-    """The part alone seen from one direction (orthographic).
+    """The part alone seen from one direction.
 
     Attributes
     ----------
     direction : (3,) float64
         Object frame, from the part to the viewer.
     R_cam_obj : (3, 3) float64
+        The camera sits at ``distance * direction`` (object frame), looking at the origin.
+    K : (3, 3) float64
+        Pinhole intrinsics (OpenCV), principal point at the image centre.
     pixel : float
-        Metres per pixel.
+        Metres per pixel at the part's mass centre.
     face : (H, W) int32
         CAD face id of the surface seen at each pixel, -1 where none.
     normals : (H, W, 3) float32
         Unit normals, camera frame (0 where none).
     depth : (H, W) float32
-        Metres along the view from the image plane through the mass centre (NaN where none).
+        z-depth, metres, camera frame (NaN where none).
     lit : (3, H, W) bool
         Lit by each light.
     detectable : (H, W) bool
@@ -96,6 +111,7 @@ class View:
 
     direction: np.ndarray
     R_cam_obj: np.ndarray
+    K: np.ndarray
     pixel: float
     face: np.ndarray
     normals: np.ndarray
@@ -154,12 +170,14 @@ class Viewer:
         d = -R[2]  # towards the viewer
         s = self.sensor
         N = self.size
-        c = (np.arange(N) - (N - 1) / 2) * s.pixel
-        uu, vv = np.meshgrid(c, c)
-        origins = uu.reshape(-1, 1) * R[0] + vv.reshape(-1, 1) * R[1] + 2 * self.radius * d
+        K = np.array([[s.focal, 0.0, (N - 1) / 2], [0.0, s.focal, (N - 1) / 2], [0.0, 0.0, 1.0]])
+        uu, vv = np.meshgrid(np.arange(N, dtype=np.float64), np.arange(N, dtype=np.float64))
+        rays_cam = np.stack([uu.ravel(), vv.ravel(), np.ones(N * N)], axis=1) @ np.linalg.inv(K).T  # z = 1
+        dirs = rays_cam @ R  # object frame
+        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
         S_cam = np.asarray(s.light_dirs)
         S_obj = S_cam @ R  # rows: light directions in the object frame
-        hit = self._caster.cast(origins, np.broadcast_to(-d, origins.shape), S_obj)
+        hit = self._caster.cast(s.distance * d, dirs, S_obj)
         valid = hit["valid"]
         face = np.where(valid, self._face_ids[np.maximum(hit["prim"], 0)], -1).astype(np.int32)
         n_cam = hit["n"] @ R.T
@@ -167,8 +185,10 @@ class Viewer:
         cos_min = np.cos(np.radians(s.max_incidence_deg))
         detectable = (valid & hit["lit"].all(axis=0) & (s.albedo * cos_light >= s.min_radiance).all(axis=1)
                       & (cos_light >= cos_min).all(axis=1) & (-n_cam[:, 2] >= cos_min))
-        depth = np.where(valid, hit["t"] - 2 * self.radius, np.nan)
-        return View(d, R, s.pixel, face.reshape(N, N), np.where(valid[:, None], n_cam, 0).astype(np.float32).reshape(N, N, 3),
+        z_per_t = 1.0 / np.linalg.norm(rays_cam, axis=1)
+        depth = np.where(valid, hit["t"] * z_per_t, np.nan)
+        return View(d, R, K, s.pixel, face.reshape(N, N),
+                    np.where(valid[:, None], n_cam, 0).astype(np.float32).reshape(N, N, 3),
                     depth.astype(np.float32).reshape(N, N), hit["lit"].reshape(3, N, N), detectable.reshape(N, N))
 
     def apparent_shape(self, view):

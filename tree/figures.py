@@ -104,3 +104,73 @@ def representatives_sheet(viewer, groups, *, size=160):
     if not tiles:
         return label(np.full((size, size, 3), 255, np.uint8), "no representative attitude")
     return np.concatenate(tiles, axis=1)
+
+
+def _node_text(node):
+    if node.kind == "leaf":
+        return [f"S{node.attitudes[0] + 1}"]
+    if node.kind == "ambiguous":
+        return [" ".join(f"S{a + 1}" for a in node.attitudes), "not separable"]
+    k, t = node.component, node.threshold
+    if node.rule == "L1":
+        what, value = ("sqrt area", f"{t * 1e3:.1f} mm") if k == 0 else ("elongation", f"{t:.3f}")
+    elif node.rule == "L2":
+        what, value = f"d(theta={k * 10} deg)", f"{t * 1e3:.1f} mm"
+    elif node.rule == "L3":
+        what, value = f"EGI cell {k}", f"{t:.3f}"
+    elif node.rule == "L4":
+        from vision.features import SURFACE_CLASSES
+
+        what, value = f"{SURFACE_CLASSES[k]} part", f"{t:.3f}"
+    elif node.rule == "L6":
+        what, value = (("brother regions", f"{t:.1f}") if k == 0 else
+                       (("nearest" if k == 1 else "2nd") + " brother", f"{t * 1e3:.1f} mm"))
+    else:
+        what, value = f"[{k}]", f"{t:.4g}"
+    return [f"{node.rule} {what}", f"< {value}", f"margin {node.margin:.2f}"]
+
+
+def tree_sheet(root, *, box=(150, 54), gap=(14, 36)):
+    """The classification part of the tree as a diagram (Fig. 2): each split with its rule,
+    threshold and margin; leaves are representative attitudes; grey leaves are attitudes no
+    rule separates."""
+    import cv2
+
+    leaves = []
+
+    def place(node, depth):
+        if not node.children:
+            leaves.append(node)
+            x = len(leaves) - 1
+        else:
+            xs = [place(c, depth + 1) for c in node.children]
+            x = sum(xs) / len(xs)
+        pos[id(node)] = (x, depth)
+        return x
+
+    pos = {}
+    place(root, 0)
+    depth = root.depth()
+    bw, bh = box
+    W = len(leaves) * (bw + gap[0]) + gap[0]
+    H = depth * (bh + gap[1]) + gap[1]
+    img = np.full((H, W, 3), 255, np.uint8)
+
+    def centre(node):
+        x, d = pos[id(node)]
+        return int(gap[0] + x * (bw + gap[0]) + bw / 2), int(gap[1] + d * (bh + gap[1]))
+
+    for node in root.nodes():
+        cx, top = centre(node)
+        for c in node.children:
+            ccx, ctop = centre(c)
+            cv2.line(img, (cx, top + bh), (ccx, ctop), (90, 90, 90), 1, cv2.LINE_AA)
+    for node in root.nodes():
+        cx, top = centre(node)
+        colour = {"split": (225, 235, 250), "leaf": (210, 245, 210), "ambiguous": (215, 215, 215)}[node.kind]
+        cv2.rectangle(img, (cx - bw // 2, top), (cx + bw // 2, top + bh), colour, -1)
+        cv2.rectangle(img, (cx - bw // 2, top), (cx + bw // 2, top + bh), (60, 60, 60), 1)
+        for k, line in enumerate(_node_text(node)):
+            cv2.putText(img, line, (cx - bw // 2 + 5, top + 15 + 15 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1,
+                        cv2.LINE_AA)
+    return label(img, "interpretation tree: classification (thresholds: below -> left)")

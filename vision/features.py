@@ -167,7 +167,10 @@ def face_shape(mask, normal, pixel, *, bins=36):
         gap = np.isnan(d)
         if not gap.any():
             break
-        d[gap] = np.nanmean(np.stack([np.roll(d, 1), np.roll(d, -1)]), axis=0)[gap]
+        near = np.stack([np.roll(d, 1), np.roll(d, -1)])
+        count = np.isfinite(near).sum(axis=0)
+        fill = np.where(count > 0, np.nansum(near, axis=0) / np.maximum(count, 1), np.nan)
+        d[gap] = fill[gap]
     return d
 
 
@@ -241,3 +244,78 @@ def surface_characteristics(normals, mask, pixel, *, sigma=2.0, planar_curvature
     kk = K[use]
     counts = np.array([planar.sum(), cyl.sum(), (~planar & ~cyl & (kk > 0)).sum(), (~planar & ~cyl & (kk <= 0)).sum()])
     return counts / max(counts.sum(), 1)
+
+
+def canonical_axis(mask):
+    """Radians: the region's major axis (:class:`Moments`) turned to the end its pixels are
+    skewed towards (positive third moment along it), so that the angle is defined over a full
+    turn; a region without a unique axis (elongation > 0.9) gives 0."""
+    m = mask_moments(mask)
+    if m.elongation > 0.9:
+        return 0.0
+    v, u = np.nonzero(np.asarray(mask))
+    angle = m.major_axis
+    along = (u - m.centroid[0]) * np.cos(angle) + (v - m.centroid[1]) * np.sin(angle)
+    if np.mean(along**3) < 0:
+        angle += np.pi
+    return float(angle)
+
+
+RULE_FEATURES = ("L1", "L2", "L3", "L4", "L6")
+
+
+def region_description(labels, regions, target, normals, depth, K, egi_directions, *, bins=36):
+    """The features of one target region that the classification rules compare.
+
+    Parameters
+    ----------
+    labels : (H, W) int
+        Region labels (:func:`vision.regions.label_regions`).
+    regions : sequence of vision.regions.Region
+    target : int
+        The target region's label.
+    normals : (H, W, 3) float
+        Needle map, camera frame.
+    depth : (H, W) float
+        z-depth, metres (NaN where unknown): sets the pixel size, ``z / f``.
+    K : (3, 3) float
+        The camera's intrinsics.
+    egi_directions : (D, 3) float
+        The EGI's cells (a dome's centres).
+
+    Returns
+    -------
+    dict of str -> (k,) float64
+        ``L1``: original face inertia, ``[sqrt(area) m, elongation]``; ``L2``: face shape
+        ``d(theta)``, metres, from the canonical axis; ``L3``: EGI of the region's normals,
+        turned so the canonical axis is the image x axis, unit mass; ``L4``: surface
+        characteristic fractions; ``L6``: brother regions, ``[count, distance to the nearest,
+        to the second nearest]`` (metres between mass centres, 0 when absent). Everything is
+        independent of the rotation about the view.
+    """
+    mask = np.asarray(labels) == target
+    if not mask.any():
+        raise InputError(f"target: region {target} is not in the labels")
+    n = np.asarray(normals, dtype=np.float64)
+    z = np.asarray(depth, dtype=np.float64)
+    zt = z[mask & np.isfinite(z)]
+    f = float(np.asarray(K)[0, 0])
+    pixel = (float(np.median(zt)) if zt.size else 1.0) / f
+    mean = n[mask].sum(axis=0)
+    mean /= np.linalg.norm(mean)
+    fi = face_inertia(mask, mean, pixel)
+    angle = canonical_axis(mask)
+    c, s = np.cos(angle), np.sin(angle)
+    turn = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # camera -> axis frame
+    nr = n[mask] @ turn.T
+    h = egi(nr, needle_areas(n[mask], pixel), egi_directions)
+    d = face_shape(mask, mean, pixel, bins=bins)
+    if abs(np.angle(np.exp(1j * (angle - fi.major_axis)))) > np.pi / 2:
+        d = np.roll(d, -(bins // 2))  # theta from the canonical end of the axis
+    by_label = {r.label: r for r in regions}
+    me = by_label.get(target)
+    others = sorted(float(np.linalg.norm(r.centroid - me.centroid)) * pixel for r in regions if r.label != target) \
+        if me is not None else []
+    brothers = [len(others)] + (others + [0.0, 0.0])[:2]
+    return {"L1": np.array([np.sqrt(fi.area), fi.elongation]), "L2": d, "L3": h / max(h.sum(), 1e-300),
+            "L4": surface_characteristics(n, mask, pixel), "L6": np.array(brothers, dtype=np.float64)}

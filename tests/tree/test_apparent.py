@@ -45,10 +45,12 @@ def test_a_cube_seen_from_the_dome_matches_the_labels_worked_out_by_hand(cube, s
     expected = {tuple(analytic_label(cube, sensor, d)) for d in dome.centres}
     assert {tuple(g.label) for g in groups} == expected
     assert sum(len(g.members) for g in groups) == 60
-    # head-on, a face's image is the face: 40 x 40 mm
+    # head-on, a face's image is the face, 40 x 40 mm, magnified by its being 2 cm nearer than
+    # the mass centre, where the pixel is measured
     head_on = viewer.apparent_shape(viewer.view([0, 0, 1.0]))
     assert head_on.label.sum() == 1
-    assert head_on.detectable_area.sum() == pytest.approx(0.04**2, rel=0.03)
+    magnification = sensor.distance / (sensor.distance - 0.02)
+    assert head_on.detectable_area.sum() == pytest.approx((0.04 * magnification) ** 2, rel=0.02)
 
 
 def test_representative_attitude_puts_the_major_axis_on_x(sensor):

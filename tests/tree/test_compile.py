@@ -1,0 +1,100 @@
+"""Compiling a tree end to end: deterministic, round-trips through its file, refuses a tree of
+another part or rig, and gives clear errors."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import trimesh
+
+from scenes.errors import InputError
+from scenes.part import make_part
+from scenes.recipe import RigSpec
+from tree.apparent import Sensor
+from tree.compile import compile_tree
+from tree.tree_file import load_tree, save_tree
+
+SETTINGS = {"samples": 4, "range_subdivisions": 0}
+
+
+@pytest.fixture(scope="module")
+def sensor():
+    s = Sensor.from_rig(RigSpec())
+    return Sensor(s.light_dirs, 0.001, s.distance)  # coarser pixels: a quick compile
+
+
+@pytest.fixture(scope="module")
+def stepped():
+    """An L-shaped block: a step and faces that shadow each other."""
+    a = trimesh.creation.box((0.05, 0.03, 0.015))
+    b = trimesh.creation.box((0.025, 0.03, 0.015))
+    b.apply_translation((0.0125, 0, 0.015))
+    return make_part(a.union(b), name="step", source="test")
+
+
+@pytest.fixture(scope="module")
+def tree(stepped, sensor):
+    return compile_tree(stepped, sensor, **SETTINGS)
+
+
+def test_a_compiled_tree_is_whole(tree):
+    st = tree.stats
+    assert st["attitudes"] >= 3 and st["attitudes"] <= st["shape_groups"]
+    assert sum(len(g["members"]) for g in tree.groups) == 60
+    # every attitude is reached by exactly one leaf, or named in an ambiguous one
+    reached = [a for n in tree.root.nodes() if n.kind in ("leaf", "ambiguous") for a in n.attitudes]
+    assert sorted(reached) == sorted(a.group for a in tree.attitudes)
+    for n in tree.root.nodes():
+        if n.kind == "split":
+            assert n.margin >= 0.05 and n.rule in st["rules_adopted"] and len(n.children) == 2
+    for a in tree.attitudes:
+        assert np.allclose(a.R_cam_obj @ a.R_cam_obj.T, np.eye(3)) and a.observations >= 1
+
+
+def test_compiling_twice_gives_the_identical_file(tree, stepped, sensor, tmp_path):
+    again = compile_tree(stepped, sensor, **SETTINGS)
+    a, b = save_tree(tree, tmp_path / "a.json"), save_tree(again, tmp_path / "b.json")
+    strip = lambda p: {k: v for k, v in json.loads(p.read_text()).items() if k != "stats"}  # noqa: E731
+    assert strip(a) == strip(b)
+    loaded = load_tree(a)
+    assert json.dumps(loaded.to_dict()["root"]) == json.dumps(tree.to_dict()["root"])
+    assert loaded.to_dict()["attitudes"] == tree.to_dict()["attitudes"]
+
+
+def test_a_tree_of_another_part_or_rig_is_refused(tree, stepped, sensor, tmp_path):
+    tree.check(stepped, sensor)
+    cube = make_part(trimesh.creation.box((0.04, 0.04, 0.04)), name="cube", source="test")
+    with pytest.raises(InputError, match="compiled for part 'step'.*not 'cube'"):
+        tree.check(cube, sensor)
+    other = Sensor.from_rig(RigSpec(light_zenith_deg=30.0))
+    with pytest.raises(InputError, match="another sensor \\(light_dirs"):
+        tree.check(stepped, Sensor(other.light_dirs, sensor.pixel, sensor.distance))
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"schema": "binpick.tree/0"}')
+    with pytest.raises(InputError, match="schema 'binpick.tree/0'; expected 'binpick.tree/1'"):
+        load_tree(bad)
+    bad.write_text("{")
+    with pytest.raises(InputError, match="not JSON"):
+        load_tree(bad)
+    with pytest.raises(InputError, match="no such tree file"):
+        load_tree(tmp_path / "missing.json")
+
+
+def test_a_part_the_sensor_cannot_see_gives_a_clear_error(sensor):
+    # a needle 0.2 mm thin and 10 mm long: never 20 detectable pixels of 1 mm from any direction
+    needle = make_part(trimesh.creation.box((0.0002, 0.0002, 0.01)), name="needle", source="test")
+    with pytest.raises(InputError, match="no usable attitude"):
+        compile_tree(needle, sensor, **SETTINGS)
+
+
+def test_binpick_compile_refuses_bad_arguments(tmp_path):
+    run = lambda *a: subprocess.run([sys.executable, "-m", "binpick", "compile", *a],  # noqa: E731
+                                    capture_output=True, text=True, timeout=120)
+    p = run("--part", "holed_block", "--out", str(tmp_path / "nowhere" / "t.json"))
+    assert p.returncode == 2 and "does not exist" in p.stderr and "Traceback" not in p.stderr
+    p = run("--part", "holed_block", "--out", str(tmp_path))
+    assert p.returncode == 2 and "a folder" in p.stderr
+    p = run("--part", "no_such_part", "--out", str(tmp_path / "t.json"))
+    assert p.returncode == 2 and "no_such_part" in p.stderr

@@ -1,0 +1,170 @@
+"""Compiling the interpretation tree of a part for a sensor, with no person in the loop.
+
+Steps (the paper's "Deriving the interpretation tree"):
+
+1. apparent shapes from the 60 dome directions (:mod:`tree.apparent`), shape groups and
+   representative attitudes (:mod:`tree.groups`);
+2. each attitude's range: the directions of the once-subdivided dome (240) whose apparent
+   shape has the group's label, with its 60-dome members;
+3. observations: ``samples`` noisy synthetic maps per attitude, from directions of its range
+   in turn, each at a random rotation about the view (the lights turn with the viewer, so the
+   rotation changes what is lit) and with the bench's noise (:mod:`tree.observe`); the work
+   model is the noise-free observation at the representative attitude;
+4. the classification part, by measured rule adoption (:mod:`tree.rules`);
+5. per attitude, the determination of direction and rotation (A1 and A4,
+   :func:`vision.attitude.attitude_from_region`), its error measured on the observations.
+
+Random numbers come from ``numpy.random.default_rng([seed, attitude, sample])``: the same part,
+sensor and settings give the same tree, byte for byte.
+"""
+
+import logging
+import time
+
+import numpy as np
+
+from scenes.errors import InputError
+from tree.apparent import Viewer
+from tree.dome import dodecahedral_dome, viewer_frame
+from tree.groups import shape_groups
+from tree.observe import Noise, observe
+from tree.rules import build_classification
+from tree.tree_file import Attitude, Tree
+from vision.attitude import attitude_from_region, half_turn, lift_axis, rotation_angle_deg
+
+log = logging.getLogger(__name__)
+
+
+def _roll(angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def compile_tree(part, sensor, *, samples=12, seed=0, noise=Noise(), min_margin=0.05, range_subdivisions=1,
+                 progress=None):
+    """Compile the :class:`tree.tree_file.Tree` of ``part`` (scenes.part.Part) for ``sensor``
+    (tree.apparent.Sensor); ``progress`` (callable(str)) hears of each step."""
+    if not isinstance(samples, int) or not 2 <= samples <= 200:
+        raise InputError(f"samples: {samples!r}; expected 2 to 200 observations per attitude")
+    if range_subdivisions not in (0, 1, 2):
+        raise InputError(f"range_subdivisions: {range_subdivisions!r}; expected 0, 1 or 2")
+    say = progress or (lambda text: None)
+    t0 = time.perf_counter()
+    viewer = Viewer(part, sensor)
+    dome, fine = dodecahedral_dome(), dodecahedral_dome(range_subdivisions)
+    say("apparent shapes from the 60 dome directions")
+    shapes = [viewer.apparent_shape(viewer.view(d)) for d in dome.centres]
+    groups = shape_groups(part, shapes, viewer)
+    reps = [g for g in groups if g.representative is not None]
+    if not reps:
+        raise InputError(f"part {part.name!r}: no usable attitude under this sensor (every shape group is "
+                         f"{'; '.join(sorted({g.reason for g in groups}))}); expected a part with a detectable face")
+    say(f"the attitudes' ranges on the {len(fine.centres)}-direction dome")
+    fine_labels = ([s.label for s in shapes] if range_subdivisions == 0 else
+                   [viewer.apparent_shape(viewer.view(d)).label for d in fine.centres])
+    samples_by, models, counts, determination = {}, {}, {}, {}
+    for g in reps:
+        say(f"observations of S{g.index + 1}")
+        rng_dirs = [dome.centres[m] for m in g.members]
+        if range_subdivisions:
+            rng_dirs += [fine.centres[k] for k, lab in enumerate(fine_labels) if np.array_equal(lab, g.label)]
+        rep_view = viewer.view(-g.R_cam_obj[2], R_cam_obj=g.R_cam_obj)
+        model = observe(rep_view, dome.centres)
+        if model is None:
+            continue
+        obs, truths = [], []
+        for i in range(samples):
+            rng = np.random.default_rng([seed, g.index, i])
+            d = rng_dirs[i % len(rng_dirs)]
+            R = _roll(rng.uniform(0, 2 * np.pi)) @ viewer_frame(d)
+            o = observe(viewer.view(d, R_cam_obj=R), dome.centres, noise=noise, rng=rng)
+            if o is not None:
+                obs.append(o)
+                truths.append(R)
+        if not obs:
+            continue
+        samples_by[g.index] = [o.features for o in obs]
+        models[g.index] = (model, rep_view.R_cam_obj)
+        counts[g.index] = len(obs)
+        determination[g.index] = _determination(model, rep_view.R_cam_obj, obs, truths)
+    if not samples_by:
+        raise InputError(f"part {part.name!r}: no representative attitude left a region to observe; expected "
+                         "a part the sensor can see")
+    say("rule adoption")
+    root = build_classification(samples_by, min_margin=min_margin)
+    attitudes = []
+    for g in reps:
+        if g.index not in samples_by:
+            continue
+        model, R = models[g.index]
+        attitudes.append(Attitude(g.index, np.asarray(-R[2]), np.asarray(R), g.sectional_area,
+                                  R.T @ model.mean_normal, R.T @ lift_axis(model.axis, model.mean_normal),
+                                  model.features, counts[g.index], determination[g.index]))
+    group_rows = [{"index": g.index, "label": np.flatnonzero(g.label).tolist(), "members": g.members.tolist(),
+                   "representative": g.representative, "reason": g.reason, "sectional_area_m2": g.sectional_area}
+                  for g in groups]
+    adopted = sorted({n.rule for n in root.nodes() if n.kind == "split"})
+    stats = {"shape_groups": len(groups), "attitudes": len(attitudes), "depth": root.depth(),
+             "rules_adopted": adopted, "ambiguous": [list(n.attitudes) for n in root.nodes() if n.kind == "ambiguous"],
+             "seconds": time.perf_counter() - t0}
+    log.info("compiled %s: %s", part.name, stats)
+    return Tree({"name": part.name, "mesh_sha256": part.mesh_hash, "faces": len(part.faces)}, sensor,
+                noise.to_dict(), {"samples": samples, "seed": seed, "min_margin": min_margin,
+                                  "range_subdivisions": range_subdivisions},
+                tuple(group_rows), tuple(attitudes), root, stats)
+
+
+def _determination(model, R_rep, obs, truths):
+    """The A1 + A4 attitude error over the observations, degrees."""
+    n_obj = R_rep.T @ model.mean_normal
+    a_obj = R_rep.T @ lift_axis(model.axis, model.mean_normal)
+    errors = []
+    for o, R in zip(obs, truths):
+        axis = o.axis + half_turn(o.features["L2"], model.features["L2"])
+        try:
+            est = attitude_from_region(o.mean_normal, axis, n_obj, a_obj)
+        except InputError:
+            continue
+        errors.append(rotation_angle_deg(est, R))
+    e = np.array(errors)
+    if not len(e):
+        return {"rules": ["A1", "A4"], "error_deg_median": None, "error_deg_p90": None, "half_turns": 0}
+    return {"rules": ["A1", "A4"], "error_deg_median": float(np.median(e)), "error_deg_p90": float(np.percentile(e, 90)),
+            "half_turns": int(np.sum(e > 150.0)), "observations": int(len(e))}
+
+
+COMPILER_VERSION = 1  # bump when a change to the compiler changes its trees
+
+
+def cache_key(part, sensor, *, samples=12, seed=0, noise=Noise(), min_margin=0.05, range_subdivisions=1):
+    """``str``: hex digest naming a compilation (part mesh, sensor, settings, compiler version)."""
+    import hashlib
+    import json
+
+    from tree.tree_file import SCHEMA
+
+    blob = json.dumps({"schema": SCHEMA, "compiler": COMPILER_VERSION, "mesh": part.mesh_hash,
+                       "sensor": sensor.to_dict(), "noise": noise.to_dict(), "samples": samples, "seed": seed,
+                       "min_margin": min_margin, "range_subdivisions": range_subdivisions}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def cached_tree(part, sensor, *, cache=True, progress=None, **settings):
+    """``(tree, from_cache)``: :func:`compile_tree`, kept in the cache folder by
+    :func:`cache_key` (a damaged cache file is compiled again and replaced)."""
+    from scenes.files import cache_dir
+    from tree.tree_file import load_tree, save_tree
+
+    path = cache_dir() / "trees" / f"{part.name}-{cache_key(part, sensor, **settings)[:20]}.json"
+    if cache and path.exists():
+        try:
+            tree = load_tree(path)
+            tree.check(part, sensor)
+            return tree, True
+        except InputError as e:
+            log.warning("cached tree %s unusable (%s); compiling again", path, e)
+    tree = compile_tree(part, sensor, progress=progress, **settings)
+    if cache:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        save_tree(tree, path)
+    return tree, False

@@ -1,0 +1,154 @@
+"""The tree file: a compiled interpretation tree as versioned JSON, and back into typed objects.
+
+Layout (``schema: "binpick.tree/1"``)::
+
+    part       {name, mesh_sha256, faces}
+    sensor     tree.apparent.Sensor fields (the light rig in the camera frame, pixel, thresholds)
+    noise      tree.observe.Noise fields
+    settings   {samples, seed, min_margin, range_subdivisions}
+    groups     [{index, label: [face ids], members: [direction indices], representative, reason,
+                 sectional_area_m2}]
+    attitudes  [{group, direction, R_cam_obj, sectional_area_m2, model_normal, model_axis,
+                 work_model: {rule: vector}, observations, determination: {rules, error_deg_median,
+                 error_deg_p90, half_turns}}]
+    root       the classification node tree (tree.rules.Node): {kind, attitudes, rule, component,
+               threshold, margin, children, reason}
+    stats      {shape_groups, attitudes, depth, rules_adopted, seconds}
+
+Floats are written with ``repr`` (bit-exact round trip); NaN margins as null.
+"""
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from scenes.errors import InputError
+from scenes.files import atomic_write_json
+from tree.apparent import Sensor
+from tree.rules import Node
+
+SCHEMA = "binpick.tree/1"
+
+
+@dataclass(frozen=True, eq=False)
+class Attitude:
+    """A representative attitude with its work model."""
+
+    group: int
+    direction: np.ndarray
+    R_cam_obj: np.ndarray
+    sectional_area: float
+    model_normal: np.ndarray
+    model_axis: np.ndarray
+    work_model: dict
+    observations: int
+    determination: dict
+
+    def to_dict(self):
+        return {"group": self.group, "direction": self.direction.tolist(), "R_cam_obj": self.R_cam_obj.tolist(),
+                "sectional_area_m2": self.sectional_area, "model_normal": self.model_normal.tolist(),
+                "model_axis": self.model_axis.tolist(),
+                "work_model": {k: np.asarray(v).tolist() for k, v in self.work_model.items()},
+                "observations": self.observations, "determination": self.determination}
+
+    @classmethod
+    def from_dict(cls, d):
+        return cls(int(d["group"]), np.array(d["direction"], dtype=np.float64), np.array(d["R_cam_obj"], dtype=np.float64),
+                   float(d["sectional_area_m2"]), np.array(d["model_normal"], dtype=np.float64),
+                   np.array(d["model_axis"], dtype=np.float64),
+                   {k: np.array(v, dtype=np.float64) for k, v in d["work_model"].items()}, int(d["observations"]),
+                   dict(d["determination"]))
+
+
+@dataclass(frozen=True, eq=False)
+class Tree:
+    """A compiled interpretation tree (module docstring for the fields)."""
+
+    part: dict
+    sensor: Sensor
+    noise: dict
+    settings: dict
+    groups: tuple
+    attitudes: tuple
+    root: Node
+    stats: dict
+
+    def attitude(self, group):
+        """The :class:`Attitude` of shape group ``group``."""
+        for a in self.attitudes:
+            if a.group == group:
+                return a
+        raise InputError(f"group {group}: no representative attitude in this tree")
+
+    def check(self, part, sensor):
+        """Refuse a tree compiled for another part or sensor, with a one-line error."""
+        if part.mesh_hash != self.part["mesh_sha256"]:
+            raise InputError(f"tree: compiled for part {self.part['name']!r} (mesh {self.part['mesh_sha256'][:12]}), "
+                             f"not {part.name!r} (mesh {part.mesh_hash[:12]}); compile it for this part")
+        mine, theirs = self.sensor.to_dict(), sensor.to_dict()
+        if not all(np.allclose(np.asarray(mine[k]), np.asarray(theirs[k]), rtol=1e-9, atol=1e-12) for k in mine):
+            diff = [k for k in mine if not np.allclose(np.asarray(mine[k]), np.asarray(theirs[k]), rtol=1e-9, atol=1e-12)]
+            raise InputError(f"tree: compiled for another sensor ({', '.join(diff)} differ); compile it for this rig")
+
+    def to_dict(self):
+        return {"schema": SCHEMA, "part": self.part, "sensor": self.sensor.to_dict(), "noise": self.noise,
+                "settings": self.settings, "groups": list(self.groups),
+                "attitudes": [a.to_dict() for a in self.attitudes], "root": _node_to_dict(self.root),
+                "stats": self.stats}
+
+    @classmethod
+    def from_dict(cls, d, *, where="tree"):
+        if not isinstance(d, dict) or d.get("schema") != SCHEMA:
+            got = d.get("schema") if isinstance(d, dict) else type(d).__name__
+            raise InputError(f"{where}: schema {got!r}; expected {SCHEMA!r}")
+        try:
+            sensor = Sensor(**{k: (tuple(map(tuple, v)) if k == "light_dirs" else v) for k, v in d["sensor"].items()})
+            return cls(dict(d["part"]), sensor, dict(d["noise"]), dict(d["settings"]), tuple(d["groups"]),
+                       tuple(Attitude.from_dict(a) for a in d["attitudes"]), _node_from_dict(d["root"]),
+                       dict(d["stats"]))
+        except (KeyError, TypeError, ValueError) as e:
+            raise InputError(f"{where}: malformed tree file ({type(e).__name__}: {e}); expected the {SCHEMA} "
+                             "layout") from None
+
+
+def _num(x):
+    return None if x is None or (isinstance(x, float) and math.isnan(x)) else float(x)
+
+
+def _node_to_dict(node):
+    return {"kind": node.kind, "attitudes": list(node.attitudes), "rule": node.rule, "component": node.component,
+            "threshold": _num(node.threshold), "margin": _num(node.margin),
+            "children": [_node_to_dict(c) for c in node.children], "reason": node.reason}
+
+
+def _node_from_dict(d):
+    def num(x):
+        return float("nan") if x is None else float(x)
+
+    return Node(d["kind"], tuple(int(a) for a in d["attitudes"]), d["rule"], int(d["component"]), num(d["threshold"]),
+                num(d["margin"]), tuple(_node_from_dict(c) for c in d["children"]), d["reason"])
+
+
+def save_tree(tree, path):
+    """Write ``tree`` to ``path`` atomically (never half-written)."""
+    atomic_write_json(Path(path), tree.to_dict())
+    return Path(path)
+
+
+def load_tree(path):
+    """:class:`Tree` from a tree file, with one-line errors for a missing or malformed one."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except FileNotFoundError:
+        raise InputError(f"{p}: no such tree file; expected the output of binpick compile") from None
+    except OSError as e:
+        raise InputError(f"{p}: cannot read ({e.strerror})") from None
+    try:
+        d = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise InputError(f"{p}: not JSON (line {e.lineno}: {e.msg}); expected a {SCHEMA} tree file") from None
+    return Tree.from_dict(d, where=str(p))
