@@ -1,5 +1,6 @@
-"""Tree-compiler benchmark, first stage: shape groups and representative attitudes of every
-built-in part under the default rig, and how long they take.
+"""Tree-compiler benchmark: the interpretation tree of every built-in part under the default
+rig: shape groups, representative attitudes, tree depth, rules adopted, attitudes no rule
+separates, the measured attitude error of the direction and rotation rules, and compile time.
 
 Usage::
 
@@ -31,8 +32,9 @@ from benchmarks.machine import machine  # noqa: E402
 def run(names, figures):
     from sim.preview import encode_png
     from tree.apparent import Sensor, Viewer
+    from tree.compile import compile_tree
     from tree.dome import dodecahedral_dome
-    from tree.figures import apparent_shapes_sheet, dome_sheet, representatives_sheet
+    from tree.figures import apparent_shapes_sheet, dome_sheet, representatives_sheet, tree_sheet
     from tree.groups import shape_groups
 
     sensor = Sensor.from_rig(RigSpec())
@@ -40,44 +42,60 @@ def run(names, figures):
     rows = []
     for name in names:
         part = load_part(name)
+        load_part(name)  # warm: the part's own caches are not the compiler's time
         t0 = time.perf_counter()
-        viewer = Viewer(part, sensor)
-        views = [viewer.view(d) for d in dome.centres]
-        shapes = [viewer.apparent_shape(v) for v in views]
-        t1 = time.perf_counter()
-        groups = shape_groups(part, shapes, viewer)
-        t2 = time.perf_counter()
+        tree = compile_tree(part, sensor)
+        seconds = time.perf_counter() - t0
+        st = tree.stats
+        det = [a.determination for a in tree.attitudes]
         rows.append({
-            "part": name, "faces": len(part.faces), "groups": len(groups),
-            "attitudes": sum(g.representative is not None for g in groups),
-            "without": {str(g.index + 1): g.reason for g in groups if g.representative is None},
-            "group_sizes": [len(g.members) for g in groups],
-            "apparent_shapes_s": t1 - t0, "groups_s": t2 - t1,
+            "part": name, "faces": len(part.faces), "groups": st["shape_groups"], "attitudes": st["attitudes"],
+            "without": {str(g["index"] + 1): g["reason"] for g in tree.groups if g["representative"] is None},
+            "depth": st["depth"], "rules": st["rules_adopted"],
+            "splits": sum(1 for n in tree.root.nodes() if n.kind == "split"),
+            "ambiguous": st["ambiguous"], "seconds": seconds,
+            "attitude_error_deg": {str(a.group + 1): a.determination["error_deg_median"] for a in tree.attitudes},
+            "attitude_half_turns": {str(a.group + 1): a.determination["half_turns"] for a in tree.attitudes},
+            "attitudes_within_5_deg": sum(1 for d in det if d["error_deg_median"] is not None
+                                          and d["error_deg_median"] <= 5.0),
         })
         logging.info("%s: %s", name, rows[-1])
         if figures:
+            viewer = Viewer(part, sensor)
+            views = [viewer.view(d) for d in dome.centres]
+            groups = shape_groups(part, [viewer.apparent_shape(v) for v in views], viewer)
             out = Path(figures)
             out.mkdir(parents=True, exist_ok=True)
-            atomic_write_bytes(out / f"{name}-fig1c-apparent-shapes.png", encode_png(apparent_shapes_sheet(views, groups)))
-            atomic_write_bytes(out / f"{name}-fig1d-shape-groups.png", encode_png(dome_sheet(dome, groups)))
-            atomic_write_bytes(out / f"{name}-fig1f-representatives.png",
-                               encode_png(representatives_sheet(viewer, groups)))
+            for suffix, picture in (("fig1c-apparent-shapes", apparent_shapes_sheet(views, groups)),
+                                    ("fig1d-shape-groups", dome_sheet(dome, groups)),
+                                    ("fig1f-representatives", representatives_sheet(viewer, groups)),
+                                    ("fig2-tree", tree_sheet(tree.root))):
+                atomic_write_bytes(out / f"{name}-{suffix}.png", encode_png(picture))
     return rows
 
 
 def report(res):
     m = res["machine"]
-    lines = ["# Tree compiler benchmark: shape groups and representative attitudes", "",
+    lines = ["# Tree compiler benchmark", "",
              f"Machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, mitsuba {m['mitsuba']}, {m['system']}.",
-             "Default rig (three lights 40 deg from the camera axis, 120 deg apart); the 60 directions of the "
-             "dodecahedral dome; the sensor's pixel (0.56 mm) on the part alone.", "",
-             "| part | CAD faces | shape groups | representative attitudes | groups without one (why) | "
-             "directions per group | apparent shapes s | groups s |", "|---|---|---|---|---|---|---|---|"]
+             "Default rig (three lights 40 deg from the camera axis, 120 deg apart), the sensor's pixel (0.56 mm) "
+             "at 0.85 m; 60 dome directions, attitude ranges on the 240-direction dome, 12 noisy observations per "
+             "attitude; compile time from the part loaded to the tree built (no cache).", "",
+             "| part | CAD faces | shape groups | attitudes | groups without one | depth | splits | rules adopted | "
+             "not separable | attitude error <= 5 deg (A1+A4, median per attitude) | compile s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
         why = "; ".join(f"S{k}: {v}" for k, v in r["without"].items()) or "-"
-        lines.append(f"| {r['part']} | {r['faces']} | {r['groups']} | {r['attitudes']} | {why} | "
-                     f"{', '.join(map(str, r['group_sizes']))} | {r['apparent_shapes_s']:.1f} | {r['groups_s']:.1f} |")
-    lines += ["", "Target (issue 5): compile time <= 60 s per part (the whole tree; this is its first stage)."]
+        amb = "; ".join(" ".join(f"S{a + 1}" for a in g) for g in r["ambiguous"]) or "-"
+        lines.append(f"| {r['part']} | {r['faces']} | {r['groups']} | {r['attitudes']} | {why} | {r['depth']} | "
+                     f"{r['splits']} | {', '.join(r['rules']) or '-'} | {amb} | {r['attitudes_within_5_deg']} of "
+                     f"{r['attitudes']} | {r['seconds']:.1f} |")
+    lines += ["", "Median A1+A4 attitude error per attitude (degrees; a value near 180 is the half turn "
+              "the face shape did not settle):", ""]
+    for r in res["rows"]:
+        lines.append(f"- {r['part']}: " + ", ".join(f"S{k} {v:.1f}" if v is not None else f"S{k} -"
+                                                   for k, v in r["attitude_error_deg"].items()))
+    lines += ["", "Target (issue 5): compile time <= 60 s per part."]
     return "\n".join(lines) + "\n"
 
 

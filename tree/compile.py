@@ -10,9 +10,12 @@ Steps (the paper's "Deriving the interpretation tree"):
    in turn, each at a random rotation about the view (the lights turn with the viewer, so the
    rotation changes what is lit) and with the bench's noise (:mod:`tree.observe`); the work
    model is the noise-free observation at the representative attitude;
-4. the classification part, by measured rule adoption (:mod:`tree.rules`);
+4. the classification part, by measured rule adoption (:mod:`tree.rules`), over classes of
+   attitudes: attitudes the part's symmetries map onto each other look the same and are one
+   class (:func:`tree.groups.symmetric_twins`), named by its largest;
 5. per attitude, the determination of direction and rotation (A1 and A4,
-   :func:`vision.attitude.attitude_from_region`), its error measured on the observations.
+   :func:`vision.attitude.attitude_from_region`), its error measured on the observations up
+   to the part's symmetries.
 
 Random numbers come from ``numpy.random.default_rng([seed, attitude, sample])``: the same part,
 sensor and settings give the same tree, byte for byte.
@@ -26,7 +29,7 @@ import numpy as np
 from scenes.errors import InputError
 from tree.apparent import Viewer
 from tree.dome import dodecahedral_dome, viewer_frame
-from tree.groups import shape_groups
+from tree.groups import shape_groups, symmetric_twins
 from tree.observe import Noise, observe
 from tree.rules import build_classification
 from tree.tree_file import Attitude, Tree
@@ -55,6 +58,7 @@ def compile_tree(part, sensor, *, samples=12, seed=0, noise=Noise(), min_margin=
     say("apparent shapes from the 60 dome directions")
     shapes = [viewer.apparent_shape(viewer.view(d)) for d in dome.centres]
     groups = shape_groups(part, shapes, viewer)
+    twin_of = symmetric_twins(groups, dome, part.symmetry)
     reps = [g for g in groups if g.representative is not None]
     if not reps:
         raise InputError(f"part {part.name!r}: no usable attitude under this sensor (every shape group is "
@@ -86,12 +90,15 @@ def compile_tree(part, sensor, *, samples=12, seed=0, noise=Noise(), min_margin=
         samples_by[g.index] = [o.features for o in obs]
         models[g.index] = (model, rep_view.R_cam_obj)
         counts[g.index] = len(obs)
-        determination[g.index] = _determination(model, rep_view.R_cam_obj, obs, truths)
+        determination[g.index] = _determination(model, rep_view.R_cam_obj, obs, truths, part.symmetry)
     if not samples_by:
         raise InputError(f"part {part.name!r}: no representative attitude left a region to observe; expected "
                          "a part the sensor can see")
     say("rule adoption")
-    root = build_classification(samples_by, min_margin=min_margin)
+    classes = {}
+    for a, obs in samples_by.items():  # symmetric twins are one class, named by its largest
+        classes.setdefault(twin_of[a], []).extend(obs)
+    root = build_classification(classes, min_margin=min_margin)
     attitudes = []
     for g in reps:
         if g.index not in samples_by:
@@ -101,11 +108,15 @@ def compile_tree(part, sensor, *, samples=12, seed=0, noise=Noise(), min_margin=
                                   R.T @ model.mean_normal, R.T @ lift_axis(model.axis, model.mean_normal),
                                   model.features, counts[g.index], determination[g.index]))
     group_rows = [{"index": g.index, "label": np.flatnonzero(g.label).tolist(), "members": g.members.tolist(),
-                   "representative": g.representative, "reason": g.reason, "sectional_area_m2": g.sectional_area}
+                   "representative": g.representative, "reason": g.reason, "sectional_area_m2": g.sectional_area,
+                   "class": twin_of[g.index]}
                   for g in groups]
     adopted = sorted({n.rule for n in root.nodes() if n.kind == "split"})
     stats = {"shape_groups": len(groups), "attitudes": len(attitudes), "depth": root.depth(),
              "rules_adopted": adopted, "ambiguous": [list(n.attitudes) for n in root.nodes() if n.kind == "ambiguous"],
+             "classes": len(classes),
+             "twins": [sorted(a for a in samples_by if twin_of[a] == c) for c in sorted(classes)
+                       if sum(1 for a in samples_by if twin_of[a] == c) > 1],
              "seconds": time.perf_counter() - t0}
     log.info("compiled %s: %s", part.name, stats)
     return Tree({"name": part.name, "mesh_sha256": part.mesh_hash, "faces": len(part.faces)}, sensor,
@@ -114,8 +125,9 @@ def compile_tree(part, sensor, *, samples=12, seed=0, noise=Noise(), min_margin=
                 tuple(group_rows), tuple(attitudes), root, stats)
 
 
-def _determination(model, R_rep, obs, truths):
-    """The A1 + A4 attitude error over the observations, degrees."""
+def _determination(model, R_rep, obs, truths, symmetry):
+    """The A1 + A4 attitude error over the observations, degrees, up to the part's symmetries."""
+    rotations = symmetry.rotations()
     n_obj = R_rep.T @ model.mean_normal
     a_obj = R_rep.T @ lift_axis(model.axis, model.mean_normal)
     errors = []
@@ -125,7 +137,7 @@ def _determination(model, R_rep, obs, truths):
             est = attitude_from_region(o.mean_normal, axis, n_obj, a_obj)
         except InputError:
             continue
-        errors.append(rotation_angle_deg(est, R))
+        errors.append(min(rotation_angle_deg(est, R @ S) for S in rotations))
     e = np.array(errors)
     if not len(e):
         return {"rules": ["A1", "A4"], "error_deg_median": None, "error_deg_p90": None, "half_turns": 0}
@@ -133,7 +145,7 @@ def _determination(model, R_rep, obs, truths):
             "half_turns": int(np.sum(e > 150.0)), "observations": int(len(e))}
 
 
-COMPILER_VERSION = 1  # bump when a change to the compiler changes its trees
+COMPILER_VERSION = 2  # bump when a change to the compiler changes its trees
 
 
 def cache_key(part, sensor, *, samples=12, seed=0, noise=Noise(), min_margin=0.05, range_subdivisions=1):

@@ -148,3 +148,38 @@ def representative_rotation(viewer, direction, *, max_elongation=0.9, iterations
         # rotate the camera about its z by the axis angle: the axis then lies along the new x
         R = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) @ R
     return R
+
+
+def symmetric_twins(groups, dome, symmetry):
+    """``dict`` group index -> index of its class: shape groups that the part's symmetries map
+    onto each other show the same images, so no rule could or need separate them.
+
+    A symmetry ``S`` (object frame) maps a viewer direction ``d`` to ``S d``, from which the
+    part looks the same; group ``g`` is a twin of the group holding most of its members' images
+    ``S m`` (nearest dome direction). A class is named by its member of largest sectional area.
+    Only groups with a representative attitude are joined.
+    """
+    index_of = {}
+    for g in groups:
+        for m in g.members:
+            index_of[int(m)] = g.index
+    parent = {g.index: g.index for g in groups}
+
+    def find(a):
+        while parent[a] != a:
+            a = parent[a]
+        return a
+
+    usable = {g.index for g in groups if g.representative is not None}
+    rotations = symmetry.rotations()[1:]
+    for S in rotations:
+        for g in groups:
+            if g.index not in usable:
+                continue
+            images = dome.nearest(dome.centres[g.members] @ np.asarray(S).T)
+            targets, counts = np.unique([index_of[int(k)] for k in images], return_counts=True)
+            other = int(targets[np.argmax(counts)])
+            if other != g.index and other in usable and counts.max() * 2 > len(g.members):
+                a, b = find(g.index), find(other)
+                parent[max(a, b)] = min(a, b)  # groups are numbered by decreasing area
+    return {g.index: find(g.index) for g in groups}

@@ -7,13 +7,13 @@ Layout (``schema: "binpick.tree/1"``)::
     noise      tree.observe.Noise fields
     settings   {samples, seed, min_margin, range_subdivisions}
     groups     [{index, label: [face ids], members: [direction indices], representative, reason,
-                 sectional_area_m2}]
+                 sectional_area_m2, class}]
     attitudes  [{group, direction, R_cam_obj, sectional_area_m2, model_normal, model_axis,
                  work_model: {rule: vector}, observations, determination: {rules, error_deg_median,
                  error_deg_p90, half_turns}}]
     root       the classification node tree (tree.rules.Node): {kind, attitudes, rule, component,
                threshold, margin, children, reason}
-    stats      {shape_groups, attitudes, depth, rules_adopted, seconds}
+    stats      {shape_groups, attitudes, classes, twins, depth, rules_adopted, ambiguous, seconds}
 
 Floats are written with ``repr`` (bit-exact round trip); NaN margins as null.
 """

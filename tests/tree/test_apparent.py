@@ -83,3 +83,21 @@ def test_mask_moments_of_a_known_rectangle():
     assert m.area == 400 and np.allclose(m.centroid, [24.5, 14.5])
     assert m.second == pytest.approx([(40**2 - 1) / 12, 0.0, (10**2 - 1) / 12])
     assert m.major_axis == pytest.approx(0.0) and m.elongation == pytest.approx(99 / 1599)
+
+
+def test_groups_a_symmetry_maps_onto_each_other_are_twins(cube, sensor):
+    from scenes.symmetry import Symmetry
+
+    viewer = Viewer(cube, sensor)
+    dome = dodecahedral_dome()
+    groups = shape_groups(cube, apparent_shapes(cube, sensor, dome.centres), viewer)
+    from tree.groups import symmetric_twins
+
+    assert len(set(symmetric_twins(groups, dome, Symmetry()).values())) == len(groups)  # no symmetry: all apart
+    # the cube's half turn about z maps the +x face's views onto the -x face's
+    half = Symmetry(discrete=(np.diag([-1.0, -1.0, 1.0]),))
+    twins = symmetric_twins(groups, dome, half)
+    single = {int(np.flatnonzero(g.label)[0]): g.index for g in groups if g.label.sum() == 1}
+    x_pos, x_neg = (next(f.id for f in cube.faces if np.allclose(f.direction, d)) for d in ([1, 0, 0], [-1, 0, 0]))
+    assert twins[single[x_pos]] == twins[single[x_neg]]
+    assert len(set(twins.values())) < len(groups)

@@ -43,9 +43,10 @@ def test_a_compiled_tree_is_whole(tree):
     st = tree.stats
     assert st["attitudes"] >= 3 and st["attitudes"] <= st["shape_groups"]
     assert sum(len(g["members"]) for g in tree.groups) == 60
-    # every attitude is reached by exactly one leaf, or named in an ambiguous one
+    # every class of attitudes is reached by exactly one leaf, or named in an ambiguous one
     reached = [a for n in tree.root.nodes() if n.kind in ("leaf", "ambiguous") for a in n.attitudes]
-    assert sorted(reached) == sorted(a.group for a in tree.attitudes)
+    classes = {g["class"] for g in tree.groups if g["representative"] is not None}
+    assert sorted(reached) == sorted(classes) and st["classes"] == len(classes)
     for n in tree.root.nodes():
         if n.kind == "split":
             assert n.margin >= 0.05 and n.rule in st["rules_adopted"] and len(n.children) == 2
