@@ -49,9 +49,9 @@ def run(names, figures):
         st = tree.stats
         det = [a.determination for a in tree.attitudes]
         rows.append({
-            "part": name, "faces": len(part.faces), "groups": st["shape_groups"], "attitudes": st["attitudes"],
+            "part": name, "symmetry": part.symmetry.label, "faces": len(part.faces), "groups": st["shape_groups"], "attitudes": st["attitudes"],
             "without": {str(g["index"] + 1): g["reason"] for g in tree.groups if g["representative"] is None},
-            "depth": st["depth"], "rules": st["rules_adopted"],
+            "depth": st["depth"], "rules": st["rules_adopted"], "classes": st["classes"], "twins": st["twins"],
             "splits": sum(1 for n in tree.root.nodes() if n.kind == "split"),
             "ambiguous": st["ambiguous"], "seconds": seconds,
             "attitude_error_deg": {str(a.group + 1): a.determination["error_deg_median"] for a in tree.attitudes},
@@ -81,13 +81,16 @@ def report(res):
              "Default rig (three lights 40 deg from the camera axis, 120 deg apart), the sensor's pixel (0.56 mm) "
              "at 0.85 m; 60 dome directions, attitude ranges on the 240-direction dome, 12 noisy observations per "
              "attitude; compile time from the part loaded to the tree built (no cache).", "",
-             "| part | CAD faces | shape groups | attitudes | groups without one | depth | splits | rules adopted | "
-             "not separable | attitude error <= 5 deg (A1+A4, median per attitude) | compile s |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| part | symmetry | CAD faces | shape groups | attitudes | groups without one | classes (twins by "
+             "symmetry) | depth | splits | rules adopted | not separable | attitude error <= 5 deg (A1+A4, median "
+             "per attitude) | compile s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
         why = "; ".join(f"S{k}: {v}" for k, v in r["without"].items()) or "-"
         amb = "; ".join(" ".join(f"S{a + 1}" for a in g) for g in r["ambiguous"]) or "-"
-        lines.append(f"| {r['part']} | {r['faces']} | {r['groups']} | {r['attitudes']} | {why} | {r['depth']} | "
+        twins = "; ".join(" ".join(f"S{a + 1}" for a in t) for t in r["twins"])
+        lines.append(f"| {r['part']} | {r['symmetry']} | {r['faces']} | {r['groups']} | {r['attitudes']} | {why} | "
+                     f"{r['classes']}{f' ({twins})' if twins else ''} | {r['depth']} | "
                      f"{r['splits']} | {', '.join(r['rules']) or '-'} | {amb} | {r['attitudes_within_5_deg']} of "
                      f"{r['attitudes']} | {r['seconds']:.1f} |")
     lines += ["", "Median A1+A4 attitude error per attitude (degrees; a value near 180 is the half turn "

@@ -109,6 +109,8 @@ def build_parser():
     _add_part_args(p)
     p.add_argument("--recipe", metavar="FILE|NAME", help="take the light rig from this scene recipe (default: the "
                                                            "default rig)")
+    p.add_argument("--quality", choices=("preview", "fast", "default", "high"), default="default",
+                   help="the scenes' quality preset, which sets the sensor's pixel (default: default)")
     p.add_argument("--samples", type=_int_at_least(2, "at least 2"), default=12,
                    help="noisy observations per attitude (default: 12)")
     p.add_argument("--seed", type=_int_at_least(0, "a seed >= 0"), default=0, help="random seed (default: 0)")
@@ -314,13 +316,17 @@ def cmd_compile(args):
         raise InputError(f"--out {out}: a folder; expected the path of the tree file to write")
     if not out.parent.exists():
         raise InputError(f"--out {out}: folder {out.parent} does not exist; expected an existing folder")
+    import os
+
+    if not os.access(out.parent, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
+        raise InputError(f"--out {out}: not writable; expected a tree file path you may write")
     from scenes.files import check_output_dir
     from scenes.recipe import RigSpec, SceneRecipe
 
     if args.figures:
         check_output_dir(args.figures, owned=FIGURE_FILES)  # before the long work
     part = load_part(args.part, units=args.units, density=args.density)
-    sensor = Sensor.from_rig(SceneRecipe.load(args.recipe).rig if args.recipe else RigSpec())
+    sensor = Sensor.from_rig(SceneRecipe.load(args.recipe).rig if args.recipe else RigSpec(), args.quality)
     t0 = time.perf_counter()
     tree, cached = cached_tree(part, sensor, cache=not args.no_cache, samples=args.samples, seed=args.seed,
                                progress=lambda text: log.info("%s", text))
@@ -343,7 +349,8 @@ def cmd_compile(args):
     save_tree(tree, out)
     st = tree.stats
     print(f"tree of {part.name} ({'from the cache' if cached else f'compiled in {seconds:.1f} s'}): "
-          f"{st['shape_groups']} shape groups, {st['attitudes']} representative attitudes, depth {st['depth']}, "
+          f"{st['shape_groups']} shape groups, {st['attitudes']} representative attitudes in {st['classes']} "
+          f"classes, depth {st['depth']}, "
           f"rules {', '.join(st['rules_adopted']) or 'none'}")
     for group in st["ambiguous"]:
         print(f"  not separable: {' '.join(f'S{a + 1}' for a in group)} (beyond the scope of the method)")

@@ -37,6 +37,8 @@ from vision.attitude import attitude_from_region, half_turn, lift_axis, rotation
 
 log = logging.getLogger(__name__)
 
+COMPILER_VERSION = 3  # bump when a change to the compiler changes its trees
+
 
 def _roll(angle):
     c, s = np.cos(angle), np.sin(angle)
@@ -72,6 +74,8 @@ def compile_tree(part, sensor, *, samples=12, seed=0, noise=Noise(), min_margin=
         rng_dirs = [dome.centres[m] for m in g.members]
         if range_subdivisions:
             rng_dirs += [fine.centres[k] for k, lab in enumerate(fine_labels) if np.array_equal(lab, g.label)]
+        order = np.random.default_rng([seed, g.index]).permutation(len(rng_dirs))  # draw from the whole range
+        rng_dirs = [rng_dirs[k] for k in order]
         rep_view = viewer.view(-g.R_cam_obj[2], R_cam_obj=g.R_cam_obj)
         model = observe(rep_view, dome.centres)
         if model is None:
@@ -95,9 +99,11 @@ def compile_tree(part, sensor, *, samples=12, seed=0, noise=Noise(), min_margin=
         raise InputError(f"part {part.name!r}: no representative attitude left a region to observe; expected "
                          "a part the sensor can see")
     say("rule adoption")
+    # symmetric twins are one class, named by its largest member that was observed
+    class_of = {a: min(b for b in samples_by if twin_of[b] == twin_of[a]) for a in samples_by}
     classes = {}
-    for a, obs in samples_by.items():  # symmetric twins are one class, named by its largest
-        classes.setdefault(twin_of[a], []).extend(obs)
+    for a, obs in samples_by.items():
+        classes.setdefault(class_of[a], []).extend(obs)
     root = build_classification(classes, min_margin=min_margin)
     attitudes = []
     for g in reps:
@@ -109,19 +115,18 @@ def compile_tree(part, sensor, *, samples=12, seed=0, noise=Noise(), min_margin=
                                   model.features, counts[g.index], determination[g.index]))
     group_rows = [{"index": g.index, "label": np.flatnonzero(g.label).tolist(), "members": g.members.tolist(),
                    "representative": g.representative, "reason": g.reason, "sectional_area_m2": g.sectional_area,
-                   "class": twin_of[g.index]}
+                   "class": class_of.get(g.index)}
                   for g in groups]
     adopted = sorted({n.rule for n in root.nodes() if n.kind == "split"})
     stats = {"shape_groups": len(groups), "attitudes": len(attitudes), "depth": root.depth(),
              "rules_adopted": adopted, "ambiguous": [list(n.attitudes) for n in root.nodes() if n.kind == "ambiguous"],
              "classes": len(classes),
-             "twins": [sorted(a for a in samples_by if twin_of[a] == c) for c in sorted(classes)
-                       if sum(1 for a in samples_by if twin_of[a] == c) > 1],
-             "seconds": time.perf_counter() - t0}
-    log.info("compiled %s: %s", part.name, stats)
+             "twins": [sorted(a for a in samples_by if class_of[a] == c) for c in sorted(classes)
+                       if sum(1 for a in samples_by if class_of[a] == c) > 1]}
+    log.info("compiled %s in %.1f s: %s", part.name, time.perf_counter() - t0, stats)
     return Tree({"name": part.name, "mesh_sha256": part.mesh_hash, "faces": len(part.faces)}, sensor,
                 noise.to_dict(), {"samples": samples, "seed": seed, "min_margin": min_margin,
-                                  "range_subdivisions": range_subdivisions},
+                                  "range_subdivisions": range_subdivisions, "compiler": COMPILER_VERSION},
                 tuple(group_rows), tuple(attitudes), root, stats)
 
 
@@ -140,12 +145,12 @@ def _determination(model, R_rep, obs, truths, symmetry):
         errors.append(min(rotation_angle_deg(est, R @ S) for S in rotations))
     e = np.array(errors)
     if not len(e):
-        return {"rules": ["A1", "A4"], "error_deg_median": None, "error_deg_p90": None, "half_turns": 0}
+        return {"rules": ["A1", "A4"], "error_deg_median": None, "error_deg_p90": None, "half_turns": 0,
+                "observations": 0}
     return {"rules": ["A1", "A4"], "error_deg_median": float(np.median(e)), "error_deg_p90": float(np.percentile(e, 90)),
             "half_turns": int(np.sum(e > 150.0)), "observations": int(len(e))}
 
 
-COMPILER_VERSION = 2  # bump when a change to the compiler changes its trees
 
 
 def cache_key(part, sensor, *, samples=12, seed=0, noise=Noise(), min_margin=0.05, range_subdivisions=1):

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from scenes.errors import InputError
-from vision.features import canonical_axis, region_description
+from vision.features import canonical_axis, mean_normal, region_description
 from vision.regions import label_regions
 
 
@@ -76,9 +76,9 @@ class Observation:
     features : dict of str -> (k,) float64
         :func:`vision.features.region_description` of the largest region.
     mean_normal : (3,) float64
-        The target region's mean normal (the EGI's mass centre), camera frame.
+        The target region's EGI mass centre, camera frame.
     axis : float
-        Its canonical axis, radians in the image.
+        Its canonical axis (:func:`vision.features.canonical_axis`), radians in the image.
     regions : int
         Isolated regions of the part.
     """
@@ -97,5 +97,8 @@ def observe(view, egi_directions, *, noise=None, rng=None):
         return None
     target = regions[0]
     features = region_description(labels, regions, target.label, normals, depth, view.K, egi_directions)
-    return Observation(features, np.asarray(target.mean_normal, dtype=np.float64), canonical_axis(labels == target.label),
-                       len(regions))
+    mask = labels == target.label
+    z = depth[mask & np.isfinite(depth)]
+    pixel = (float(np.median(z)) if z.size else 1.0) / float(view.K[0, 0])
+    n = mean_normal(normals[mask], pixel)
+    return Observation(features, n, canonical_axis(mask, n, pixel), len(regions))

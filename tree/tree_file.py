@@ -5,7 +5,7 @@ Layout (``schema: "binpick.tree/1"``)::
     part       {name, mesh_sha256, faces}
     sensor     tree.apparent.Sensor fields (the light rig in the camera frame, pixel, thresholds)
     noise      tree.observe.Noise fields
-    settings   {samples, seed, min_margin, range_subdivisions}
+    settings   {samples, seed, min_margin, range_subdivisions, compiler}
     groups     [{index, label: [face ids], members: [direction indices], representative, reason,
                  sectional_area_m2, class}]
     attitudes  [{group, direction, R_cam_obj, sectional_area_m2, model_normal, model_axis,
@@ -13,7 +13,7 @@ Layout (``schema: "binpick.tree/1"``)::
                  error_deg_p90, half_turns}}]
     root       the classification node tree (tree.rules.Node): {kind, attitudes, rule, component,
                threshold, margin, children, reason}
-    stats      {shape_groups, attitudes, classes, twins, depth, rules_adopted, ambiguous, seconds}
+    stats      {shape_groups, attitudes, classes, twins, depth, rules_adopted, ambiguous}
 
 Floats are written with ``repr`` (bit-exact round trip); NaN margins as null.
 """
@@ -85,8 +85,9 @@ class Tree:
 
     def check(self, part, sensor):
         """Refuse a tree compiled for another part or sensor, with a one-line error."""
-        if part.mesh_hash != self.part["mesh_sha256"]:
-            raise InputError(f"tree: compiled for part {self.part['name']!r} (mesh {self.part['mesh_sha256'][:12]}), "
+        if part.mesh_hash != self.part.get("mesh_sha256"):
+            raise InputError(f"tree: compiled for part {self.part.get('name')!r} "
+                             f"(mesh {str(self.part.get('mesh_sha256'))[:12]}), "
                              f"not {part.name!r} (mesh {part.mesh_hash[:12]}); compile it for this part")
         mine, theirs = self.sensor.to_dict(), sensor.to_dict()
         if not all(np.allclose(np.asarray(mine[k]), np.asarray(theirs[k]), rtol=1e-9, atol=1e-12) for k in mine):
@@ -106,10 +107,15 @@ class Tree:
             raise InputError(f"{where}: schema {got!r}; expected {SCHEMA!r}")
         try:
             sensor = Sensor(**{k: (tuple(map(tuple, v)) if k == "light_dirs" else v) for k, v in d["sensor"].items()})
+            root = _node_from_dict(d["root"])
+            for node in root.nodes():
+                if node.kind not in ("split", "leaf", "ambiguous") or (len(node.children) == 2) != (node.kind == "split"):
+                    raise ValueError(f"node of kind {node.kind!r} with {len(node.children)} children")
             return cls(dict(d["part"]), sensor, dict(d["noise"]), dict(d["settings"]), tuple(d["groups"]),
-                       tuple(Attitude.from_dict(a) for a in d["attitudes"]), _node_from_dict(d["root"]),
-                       dict(d["stats"]))
-        except (KeyError, TypeError, ValueError) as e:
+                       tuple(Attitude.from_dict(a) for a in d["attitudes"]), root, dict(d["stats"]))
+        except InputError as e:
+            raise InputError(f"{where}: {e}") from None
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError) as e:
             raise InputError(f"{where}: malformed tree file ({type(e).__name__}: {e}); expected the {SCHEMA} "
                              "layout") from None
 
@@ -147,6 +153,8 @@ def load_tree(path):
         raise InputError(f"{p}: no such tree file; expected the output of binpick compile") from None
     except OSError as e:
         raise InputError(f"{p}: cannot read ({e.strerror})") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{p}: not text; expected a {SCHEMA} tree file (JSON)") from None
     try:
         d = json.loads(text)
     except json.JSONDecodeError as e:

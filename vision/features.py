@@ -246,19 +246,36 @@ def surface_characteristics(normals, mask, pixel, *, sigma=2.0, planar_curvature
     return counts / max(counts.sum(), 1)
 
 
-def canonical_axis(mask):
-    """Radians: the region's major axis (:class:`Moments`) turned to the end its pixels are
-    skewed towards (positive third moment along it), so that the angle is defined over a full
-    turn; a region without a unique axis (elongation > 0.9) gives 0."""
+def canonical_axis(mask, normal, pixel):
+    """Radians in the image: the image direction of the face's own major axis
+    (:func:`face_inertia`, undone through the affine matrix), turned to the end the face is
+    skewed towards (positive third moment along it, measured in the face plane), so that it
+    names one direction of the part over a full turn. A face without a unique axis
+    (elongation > 0.9) gives its (arbitrary) major axis unturned."""
+    mask = np.asarray(mask)
+    fi = face_inertia(mask, normal, pixel)
+    if fi.elongation > 0.9:
+        return float(fi.major_axis)
     m = mask_moments(mask)
-    if m.elongation > 0.9:
-        return 0.0
-    v, u = np.nonzero(np.asarray(mask))
-    angle = m.major_axis
-    along = (u - m.centroid[0]) * np.cos(angle) + (v - m.centroid[1]) * np.sin(angle)
+    v, u = np.nonzero(mask)
+    A = deskew(normal)
+    p = np.stack([u - m.centroid[0], v - m.centroid[1]], axis=1) @ A.T
+    axis = A @ np.array([np.cos(fi.major_axis), np.sin(fi.major_axis)])
+    along = p @ (axis / np.linalg.norm(axis))
+    angle = fi.major_axis
     if np.mean(along**3) < 0:
         angle += np.pi
     return float(angle)
+
+
+def mean_normal(normals, pixel=1.0):
+    """``(3,) float64``: the mass centre of the EGI of needle-map ``normals`` ((N, 3), camera
+    frame): their mean weighted by the surface each pixel sees, normalised."""
+    n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    if not len(n):
+        raise InputError("normals: none; expected the normals of a region")
+    m = (needle_areas(n, pixel)[:, None] * n).sum(axis=0)
+    return m / np.linalg.norm(m)
 
 
 RULE_FEATURES = ("L1", "L2", "L3", "L4", "L6")
@@ -287,11 +304,12 @@ def region_description(labels, regions, target, normals, depth, K, egi_direction
     -------
     dict of str -> (k,) float64
         ``L1``: original face inertia, ``[sqrt(area) m, elongation]``; ``L2``: face shape
-        ``d(theta)``, metres, from the canonical axis; ``L3``: EGI of the region's normals,
-        turned so the canonical axis is the image x axis, unit mass; ``L4``: surface
+        ``d(theta)``, metres, from the canonical axis (:func:`canonical_axis`); ``L3``: EGI of
+        the region's normals, turned so the canonical axis is the image x axis, unit mass; ``L4``: surface
         characteristic fractions; ``L6``: brother regions, ``[count, distance to the nearest,
         to the second nearest]`` (metres between mass centres, 0 when absent). Everything is
-        independent of the rotation about the view.
+        independent of the rotation about the view, except for a face without a unique axis,
+        whose L2 and L3 then turn with it.
     """
     mask = np.asarray(labels) == target
     if not mask.any():
@@ -301,16 +319,15 @@ def region_description(labels, regions, target, normals, depth, K, egi_direction
     zt = z[mask & np.isfinite(z)]
     f = float(np.asarray(K)[0, 0])
     pixel = (float(np.median(zt)) if zt.size else 1.0) / f
-    mean = n[mask].sum(axis=0)
-    mean /= np.linalg.norm(mean)
+    mean = mean_normal(n[mask], pixel)
     fi = face_inertia(mask, mean, pixel)
-    angle = canonical_axis(mask)
+    angle = canonical_axis(mask, mean, pixel)
     c, s = np.cos(angle), np.sin(angle)
     turn = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # camera -> axis frame
     nr = n[mask] @ turn.T
     h = egi(nr, needle_areas(n[mask], pixel), egi_directions)
     d = face_shape(mask, mean, pixel, bins=bins)
-    if abs(np.angle(np.exp(1j * (angle - fi.major_axis)))) > np.pi / 2:
+    if abs(np.angle(np.exp(1j * (angle - fi.major_axis)))) > np.pi / 2:  # exactly 0 or pi apart
         d = np.roll(d, -(bins // 2))  # theta from the canonical end of the axis
     by_label = {r.label: r for r in regions}
     me = by_label.get(target)

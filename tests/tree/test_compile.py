@@ -57,11 +57,25 @@ def test_a_compiled_tree_is_whole(tree):
 def test_compiling_twice_gives_the_identical_file(tree, stepped, sensor, tmp_path):
     again = compile_tree(stepped, sensor, **SETTINGS)
     a, b = save_tree(tree, tmp_path / "a.json"), save_tree(again, tmp_path / "b.json")
-    strip = lambda p: {k: v for k, v in json.loads(p.read_text()).items() if k != "stats"}  # noqa: E731
-    assert strip(a) == strip(b)
+    assert a.read_bytes() == b.read_bytes()
     loaded = load_tree(a)
     assert json.dumps(loaded.to_dict()["root"]) == json.dumps(tree.to_dict()["root"])
     assert loaded.to_dict()["attitudes"] == tree.to_dict()["attitudes"]
+    assert json.dumps(loaded.to_dict()) == json.dumps(tree.to_dict())
+
+
+def test_the_cache_serves_a_tree_and_a_damaged_one_is_compiled_again(stepped, sensor, tmp_path, monkeypatch):
+    from tree.compile import cached_tree
+
+    monkeypatch.setenv("BINPICK_CACHE_DIR", str(tmp_path))
+    first, hit = cached_tree(stepped, sensor, **SETTINGS)
+    assert not hit
+    second, hit = cached_tree(stepped, sensor, **SETTINGS)
+    assert hit and json.dumps(second.to_dict()) == json.dumps(first.to_dict())
+    (cached,) = (tmp_path / "trees").glob("step-*.json")
+    cached.write_text('{"schema": "binpick.tree/1", "sensor": []}')
+    third, hit = cached_tree(stepped, sensor, **SETTINGS)
+    assert not hit and json.dumps(third.to_dict()) == json.dumps(first.to_dict())
 
 
 def test_a_tree_of_another_part_or_rig_is_refused(tree, stepped, sensor, tmp_path):

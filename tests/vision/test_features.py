@@ -8,8 +8,8 @@ import trimesh
 
 from scenes.errors import InputError
 from tree.dome import dodecahedral_dome
-from vision.features import (deskew, egi, face_inertia, face_shape, mask_moments, needle_areas,
-                             surface_characteristics)
+from vision.features import (canonical_axis, deskew, egi, face_inertia, face_shape, mask_moments, mean_normal,
+                             needle_areas, surface_characteristics)
 
 PIX = 0.0005
 
@@ -50,6 +50,21 @@ def test_affine_recovery_of_a_turned_rectangle_finds_its_axis():
     assert d.max() == pytest.approx(math.hypot(0.02, 0.005), rel=0.05)
 
 
+def test_the_canonical_axis_is_the_image_of_the_faces_own_axis():
+    mask, n = tilted_rectangle(0.04, 0.01, 30, 40)
+    expected = math.atan2(math.sin(math.radians(30)), math.cos(math.radians(30)) * math.cos(math.radians(40)))
+    image_axis = mask_moments(mask).major_axis
+    assert abs(image_axis - expected) > 0.01  # the image's own axis is not the face's ...
+    got = canonical_axis(mask, n, PIX)
+    assert abs(np.angle(np.exp(2j * (got - expected)))) / 2 < 0.02  # ... this is (either end: a rectangle)
+    # a triangle is skewed towards its apex: the axis ends there
+    v, u = np.mgrid[0:120, 0:120]
+    tri = (u >= 20) & (u <= 100) & (np.abs(v - 60) <= (100 - u) * 0.25)  # wide at u = 20, apex at u = 100
+    assert abs(np.angle(np.exp(1j * canonical_axis(tri, [0, 0, -1.0], PIX)))) < 0.02
+    # the EGI mass centre weights each pixel by the surface it sees
+    assert np.allclose(mean_normal([[0, 0, -1.0], [0.6, 0, -0.8]]), np.array([0.6 / 0.8, 0, -2]) / np.linalg.norm([0.75, 0, -2]))
+
+
 def test_the_egi_of_a_box_has_six_spikes_of_the_face_areas():
     box = trimesh.creation.box((0.06, 0.04, 0.02))
     dome = dodecahedral_dome(1)
@@ -66,6 +81,11 @@ def synthetic_normals(kind, size=80, radius=0.02):
     each ``radius`` in curvature where curved; and their masks."""
     v, u = np.mgrid[0:size, 0:size]
     x, y = (u - (size - 1) / 2) * PIX, (v - (size - 1) / 2) * PIX
+    if kind == "saddle":  # z = (x^2 - y^2) / (2 r)
+        p, q = x / radius, -y / radius
+        n = np.stack([p, q, -np.ones_like(p)], axis=-1)
+        n /= np.linalg.norm(n, axis=-1, keepdims=True)
+        return n, (x**2 + y**2) < (0.8 * radius) ** 2
     if kind == "plane":
         n = np.broadcast_to(np.array([0.2, 0.1, -1.0]) / np.linalg.norm([0.2, 0.1, -1.0]), (size, size, 3)).copy()
         return n, np.ones((size, size), bool)
@@ -79,8 +99,8 @@ def synthetic_normals(kind, size=80, radius=0.02):
     return n, inside
 
 
-@pytest.mark.parametrize("kind, expected", [("plane", 0), ("cylinder", 1), ("sphere", 2)])
-def test_surface_characteristics_of_a_plane_a_cylinder_and_a_sphere(kind, expected):
+@pytest.mark.parametrize("kind, expected", [("plane", 0), ("cylinder", 1), ("sphere", 2), ("saddle", 3)])
+def test_surface_characteristics_of_a_plane_a_cylinder_a_sphere_and_a_saddle(kind, expected):
     n, mask = synthetic_normals(kind)
     fractions = surface_characteristics(n, mask, PIX)
     assert fractions.sum() == pytest.approx(1.0)
