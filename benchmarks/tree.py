@@ -31,7 +31,7 @@ from benchmarks.machine import machine  # noqa: E402
 
 def run(names, figures):
     from sim.preview import encode_png
-    from tree.apparent import Sensor, Viewer
+    from tree.apparent import Sensor, Viewer, apparent_shapes
     from tree.compile import compile_tree
     from tree.dome import dodecahedral_dome
     from tree.figures import apparent_shapes_sheet, dome_sheet, representatives_sheet, tree_sheet
@@ -63,7 +63,7 @@ def run(names, figures):
         if figures:
             viewer = Viewer(part, sensor)
             views = [viewer.view(d) for d in dome.centres]
-            groups = shape_groups(part, [viewer.apparent_shape(v) for v in views], viewer)
+            groups = shape_groups(part, apparent_shapes(part, sensor, dome.centres, viewer=viewer), viewer)
             out = Path(figures)
             out.mkdir(parents=True, exist_ok=True)
             for suffix, picture in (("fig1c-apparent-shapes", apparent_shapes_sheet(views, groups)),
@@ -79,7 +79,7 @@ def report(res):
     lines = ["# Tree compiler benchmark", "",
              f"Machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, mitsuba {m['mitsuba']}, {m['system']}.",
              "Default rig (three lights 40 deg from the camera axis, 120 deg apart), the sensor's pixel (0.56 mm) "
-             "at 0.85 m; 60 dome directions, attitude ranges on the 240-direction dome, 12 noisy observations per "
+             "at 0.85 m; 60 dome directions, attitude ranges on the 240-direction dome, 24 noisy observations per "
              "attitude; compile time from the part loaded to the tree built (no cache).", "",
              "| part | symmetry | CAD faces | shape groups | attitudes | groups without one | classes (twins by "
              "symmetry) | depth | splits | rules adopted | not separable | attitude error <= 5 deg (A1+A4, median "

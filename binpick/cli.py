@@ -111,8 +111,8 @@ def build_parser():
                                                            "default rig)")
     p.add_argument("--quality", choices=("preview", "fast", "default", "high"), default="default",
                    help="the scenes' quality preset, which sets the sensor's pixel (default: default)")
-    p.add_argument("--samples", type=_int_at_least(2, "at least 2"), default=12,
-                   help="noisy observations per attitude (default: 12)")
+    p.add_argument("--samples", type=_int_at_least(2, "at least 2"), default=24,
+                   help="noisy observations per attitude (default: 24)")
     p.add_argument("--seed", type=_int_at_least(0, "a seed >= 0"), default=0, help="random seed (default: 0)")
     p.add_argument("--no-cache", action="store_true", help="compile even when a cached tree exists")
     p.add_argument("--figures", metavar="DIR", help="also draw Fig. 1c, 1d, 1f and Fig. 2 into this folder")
@@ -332,7 +332,7 @@ def cmd_compile(args):
                                progress=lambda text: log.info("%s", text))
     seconds = time.perf_counter() - t0
     if args.figures:
-        from tree.apparent import Viewer
+        from tree.apparent import Viewer, apparent_shapes
         from tree.dome import dodecahedral_dome
         from tree.figures import apparent_shapes_sheet, dome_sheet, representatives_sheet, tree_sheet
         from tree.groups import shape_groups
@@ -340,7 +340,7 @@ def cmd_compile(args):
         viewer = Viewer(part, sensor)
         dome = dodecahedral_dome()
         views = [viewer.view(d) for d in dome.centres]
-        groups = shape_groups(part, [viewer.apparent_shape(v) for v in views], viewer)
+        groups = shape_groups(part, apparent_shapes(part, sensor, dome.centres, viewer=viewer), viewer)
         pictures = (apparent_shapes_sheet(views, groups), dome_sheet(dome, groups),
                     representatives_sheet(viewer, groups), tree_sheet(tree.root))
         with staged_output_dir(args.figures, owned=FIGURE_FILES) as stage:

@@ -367,9 +367,9 @@ class RayCaster:
             Ray origins, the surfaces' frame, metres.
         directions : (N, 3) float
             Unit ray directions.
-        light_directions : (L, 3) float, optional
-            Unit directions towards distant lights; a hit is lit by one when it faces it and
-            nothing is in the way.
+        light_directions : (L, 3) or (L, N, 3) float, optional
+            Unit directions towards distant lights (or one per ray); a hit is lit by one when
+            it faces it and nothing is in the way.
 
         Returns
         -------
@@ -381,8 +381,14 @@ class RayCaster:
         from sim.rig import Light
 
         d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
-        lights = [Light(f"l{k}", "directional", np.asarray(s, dtype=np.float64), 1.0)
-                  for k, s in enumerate(np.asarray(light_directions, dtype=np.float64).reshape(-1, 3))]
+        S = np.asarray(light_directions, dtype=np.float64)
+        if S.ndim == 3:
+            if S.shape[1:] != d.shape:
+                raise InputError(f"light_directions: shape {S.shape}; expected (L, {len(d)}, 3), one per ray")
+            lights = [np.ascontiguousarray(S[k]) for k in range(len(S))]
+        else:
+            lights = [Light(f"l{k}", "directional", np.asarray(s, dtype=np.float64), 1.0)
+                      for k, s in enumerate(S.reshape(-1, 3))]
         hit = _cast(self.mi, self.scene, np.asarray(origins, dtype=np.float64), d, lights=lights)
         hit["surface"] = np.where(hit["valid"], self._surface_of_shape[np.maximum(hit["shape"], 0)], -1)
         if "lit" not in hit:
@@ -425,6 +431,12 @@ def _cast(mi, scene, origin, dirs, *, lights=()):
     if lights:
         lit = np.zeros((len(lights), n_rays), dtype=bool)
         for k, light in enumerate(lights):
+            if isinstance(light, np.ndarray):  # (N, 3): a distant light's direction per ray
+                ray = si.spawn_ray(mi.Vector3f(*[np.ascontiguousarray(light[:, c], dtype=np.float32) for c in range(3)]))
+                blocked = np.array(scene.ray_test(ray), dtype=bool)
+                front = (np.einsum("ij,ij->i", ng, light) > 0) & (np.einsum("ij,ij->i", n, light) > 0)
+                lit[k] = valid & front & ~blocked
+                continue
             if light.kind == "point":
                 ray = si.spawn_ray_to(mi.Point3f(*[float(c) for c in light.position]))
                 to_light = np.asarray(light.position)[None, :] - (origin + dirs * out["t"][:, None])

@@ -7,7 +7,8 @@ albedo times cosine at least ``min_radiance`` under every light, incidence and v
 at most ``max_incidence_deg``). It is computed by casting rays from a pinhole camera at the
 sensor's distance and focal length, looking at the part's mass centre, with the rig's light
 directions fixed in the camera frame, as the sensor has them. A face's label bit ``X_i`` of
-the paper's equation (1) is 1 when at least ``min_face_pixels`` of its pixels are detectable.
+the paper's equation (1) is 1 when at least ``min_face_pixels`` of its pixels are detectable
+(at most of a few rotations about the view: :func:`apparent_shapes`).
 
 Frames: the object frame (the part's, centred on its mass centre) and the viewer's camera frame
 (OpenCV: x right, y down, z forward), related by ``R_cam_obj`` (:func:`tree.dome.viewer_frame`).
@@ -167,29 +168,48 @@ class Viewer:
         """:class:`View` from ``direction`` ((3,), object frame); the rotation about it from
         ``up`` (see :func:`tree.dome.viewer_frame`) or given as ``R_cam_obj``."""
         R = viewer_frame(direction, up=up) if R_cam_obj is None else np.asarray(R_cam_obj, dtype=np.float64)
-        d = -R[2]  # towards the viewer
+        return self.views([R])[0]
+
+    def views(self, rotations, *, batch=24):
+        """:class:`View` for each R_cam_obj of ``rotations`` (the camera looks along its z at
+        the part), ``batch`` views per ray cast."""
+        out = []
+        rotations = [np.asarray(R, dtype=np.float64) for R in rotations]
+        for start in range(0, len(rotations), batch):
+            out += self._views(rotations[start:start + batch])
+        return out
+
+    def _views(self, Rs):
         s = self.sensor
         N = self.size
         K = np.array([[s.focal, 0.0, (N - 1) / 2], [0.0, s.focal, (N - 1) / 2], [0.0, 0.0, 1.0]])
         uu, vv = np.meshgrid(np.arange(N, dtype=np.float64), np.arange(N, dtype=np.float64))
         rays_cam = np.stack([uu.ravel(), vv.ravel(), np.ones(N * N)], axis=1) @ np.linalg.inv(K).T  # z = 1
-        dirs = rays_cam @ R  # object frame
-        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
         S_cam = np.asarray(s.light_dirs)
-        S_obj = S_cam @ R  # rows: light directions in the object frame
-        hit = self._caster.cast(s.distance * d, dirs, S_obj)
-        valid = hit["valid"]
-        face = np.where(valid, self._face_ids[np.maximum(hit["prim"], 0)], -1).astype(np.int32)
-        n_cam = hit["n"] @ R.T
-        cos_light = n_cam @ S_cam.T  # (N*N, 3)
-        cos_min = np.cos(np.radians(s.max_incidence_deg))
-        detectable = (valid & hit["lit"].all(axis=0) & (s.albedo * cos_light >= s.min_radiance).all(axis=1)
-                      & (cos_light >= cos_min).all(axis=1) & (-n_cam[:, 2] >= cos_min))
+        origins, dirs, lights = [], [], []
+        for R in Rs:
+            d = rays_cam @ R  # object frame
+            dirs.append(d / np.linalg.norm(d, axis=1, keepdims=True))
+            origins.append(np.broadcast_to(-s.distance * R[2], (N * N, 3)))
+            lights.append(np.broadcast_to((S_cam @ R)[:, None, :], (3, N * N, 3)))  # object frame
+        hit = self._caster.cast(np.concatenate(origins), np.concatenate(dirs), np.concatenate(lights, axis=1))
         z_per_t = 1.0 / np.linalg.norm(rays_cam, axis=1)
-        depth = np.where(valid, hit["t"] * z_per_t, np.nan)
-        return View(d, R, K, s.pixel, face.reshape(N, N),
-                    np.where(valid[:, None], n_cam, 0).astype(np.float32).reshape(N, N, 3),
-                    depth.astype(np.float32).reshape(N, N), hit["lit"].reshape(3, N, N), detectable.reshape(N, N))
+        cos_min = np.cos(np.radians(s.max_incidence_deg))
+        out = []
+        for i, R in enumerate(Rs):
+            sl = slice(i * N * N, (i + 1) * N * N)
+            valid = hit["valid"][sl]
+            face = np.where(valid, self._face_ids[np.maximum(hit["prim"][sl], 0)], -1).astype(np.int32)
+            n_cam = hit["n"][sl] @ R.T
+            lit = hit["lit"][:, sl]
+            cos_light = n_cam @ S_cam.T  # (N*N, 3)
+            detectable = (valid & lit.all(axis=0) & (s.albedo * cos_light >= s.min_radiance).all(axis=1)
+                          & (cos_light >= cos_min).all(axis=1) & (-n_cam[:, 2] >= cos_min))
+            depth = np.where(valid, hit["t"][sl] * z_per_t, np.nan)
+            out.append(View(-R[2], R, K, s.pixel, face.reshape(N, N),
+                            np.where(valid[:, None], n_cam, 0).astype(np.float32).reshape(N, N, 3),
+                            depth.astype(np.float32).reshape(N, N), lit.reshape(3, N, N), detectable.reshape(N, N)))
+        return out
 
     def apparent_shape(self, view):
         """:class:`ApparentShape` of a :class:`View`."""
@@ -200,8 +220,29 @@ class Viewer:
                              detectable * px2)
 
 
-def apparent_shapes(part, sensor, directions):
-    """The :class:`ApparentShape` of ``part`` from each of ``directions`` ((N, 3), object frame)."""
+ROLLS_DEG = (0.0, 40.0, 80.0)  # the three lights are 120 deg apart: these are all rotations apart
+
+
+def apparent_shapes(part, sensor, directions, *, viewer=None, rolls_deg=ROLLS_DEG):
+    """The :class:`ApparentShape` of ``part`` from each of ``directions`` ((N, 3), object frame).
+
+    The lights turn with the viewer, so what is detectable depends on the rotation about the
+    view too; a face's label bit is the majority over ``rolls_deg`` (rotations of the default
+    :func:`tree.dome.viewer_frame`; with lights 120 deg apart, rotations 40 deg apart are
+    distinct), and the areas are their means. The paper's viewer rotation does not change
+    its labels; ours does, and this keeps the label from hanging on one arbitrary rotation.
+    """
     d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
-    viewer = Viewer(part, sensor)
-    return tuple(viewer.apparent_shape(viewer.view(x)) for x in d)
+    viewer = viewer or Viewer(part, sensor)
+    rolls = [np.radians(r) for r in rolls_deg]
+    Rs = [np.array([[np.cos(a), np.sin(a), 0.0], [-np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]]) @ viewer_frame(x)
+          for x in d for a in rolls]
+    shapes = [viewer.apparent_shape(v) for v in viewer.views(Rs)]
+    out = []
+    for i, x in enumerate(d):
+        mine = shapes[i * len(rolls):(i + 1) * len(rolls)]
+        votes = np.sum([s.label for s in mine], axis=0)
+        out.append(ApparentShape(x / np.linalg.norm(x), votes * 2 > len(rolls),
+                                 np.mean([s.visible_area for s in mine], axis=0),
+                                 np.mean([s.detectable_area for s in mine], axis=0)))
+    return tuple(out)

@@ -2,11 +2,13 @@
 
 Steps (the paper's "Deriving the interpretation tree"):
 
-1. apparent shapes from the 60 dome directions (:mod:`tree.apparent`), shape groups and
-   representative attitudes (:mod:`tree.groups`);
+1. apparent shapes from the 60 dome directions (:mod:`tree.apparent`, labels by majority over
+   three rotations about the view), shape groups and representative attitudes
+   (:mod:`tree.groups`);
 2. each attitude's range: the directions of the once-subdivided dome (240) whose apparent
    shape has the group's label, with its 60-dome members;
-3. observations: ``samples`` noisy synthetic maps per attitude, from directions of its range
+3. observations: ``samples`` noisy synthetic maps per attitude (half to set the rules'
+   thresholds, half to check them), from directions of its range
    in turn, each at a random rotation about the view (the lights turn with the viewer, so the
    rotation changes what is lit) and with the bench's noise (:mod:`tree.observe`); the work
    model is the noise-free observation at the representative attitude;
@@ -27,7 +29,7 @@ import time
 import numpy as np
 
 from scenes.errors import InputError
-from tree.apparent import Viewer
+from tree.apparent import Viewer, apparent_shapes
 from tree.dome import dodecahedral_dome, viewer_frame
 from tree.groups import shape_groups, symmetric_twins
 from tree.observe import Noise, observe
@@ -37,7 +39,7 @@ from vision.attitude import attitude_from_region, half_turn, lift_axis, rotation
 
 log = logging.getLogger(__name__)
 
-COMPILER_VERSION = 3  # bump when a change to the compiler changes its trees
+COMPILER_VERSION = 4  # bump when a change to the compiler changes its trees
 
 
 def _roll(angle):
@@ -45,7 +47,7 @@ def _roll(angle):
     return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def compile_tree(part, sensor, *, samples=12, seed=0, noise=Noise(), min_margin=0.05, range_subdivisions=1,
+def compile_tree(part, sensor, *, samples=24, seed=0, noise=Noise(), min_margin=0.05, range_subdivisions=1,
                  progress=None):
     """Compile the :class:`tree.tree_file.Tree` of ``part`` (scenes.part.Part) for ``sensor``
     (tree.apparent.Sensor); ``progress`` (callable(str)) hears of each step."""
@@ -58,7 +60,7 @@ def compile_tree(part, sensor, *, samples=12, seed=0, noise=Noise(), min_margin=
     viewer = Viewer(part, sensor)
     dome, fine = dodecahedral_dome(), dodecahedral_dome(range_subdivisions)
     say("apparent shapes from the 60 dome directions")
-    shapes = [viewer.apparent_shape(viewer.view(d)) for d in dome.centres]
+    shapes = apparent_shapes(part, sensor, dome.centres, viewer=viewer)
     groups = shape_groups(part, shapes, viewer)
     twin_of = symmetric_twins(groups, dome, part.symmetry)
     reps = [g for g in groups if g.representative is not None]
@@ -67,7 +69,7 @@ def compile_tree(part, sensor, *, samples=12, seed=0, noise=Noise(), min_margin=
                          f"{'; '.join(sorted({g.reason for g in groups}))}); expected a part with a detectable face")
     say(f"the attitudes' ranges on the {len(fine.centres)}-direction dome")
     fine_labels = ([s.label for s in shapes] if range_subdivisions == 0 else
-                   [viewer.apparent_shape(viewer.view(d)).label for d in fine.centres])
+                   [s.label for s in apparent_shapes(part, sensor, fine.centres, viewer=viewer)])
     samples_by, models, counts, determination = {}, {}, {}, {}
     for g in reps:
         say(f"observations of S{g.index + 1}")
@@ -81,11 +83,10 @@ def compile_tree(part, sensor, *, samples=12, seed=0, noise=Noise(), min_margin=
         if model is None:
             continue
         obs, truths = [], []
-        for i in range(samples):
-            rng = np.random.default_rng([seed, g.index, i])
-            d = rng_dirs[i % len(rng_dirs)]
-            R = _roll(rng.uniform(0, 2 * np.pi)) @ viewer_frame(d)
-            o = observe(viewer.view(d, R_cam_obj=R), dome.centres, noise=noise, rng=rng)
+        rngs = [np.random.default_rng([seed, g.index, i]) for i in range(samples)]
+        Rs = [_roll(rng.uniform(0, 2 * np.pi)) @ viewer_frame(rng_dirs[i % len(rng_dirs)]) for i, rng in enumerate(rngs)]
+        for R, rng, view in zip(Rs, rngs, viewer.views(Rs)):
+            o = observe(view, dome.centres, noise=noise, rng=rng)
             if o is not None:
                 obs.append(o)
                 truths.append(R)
@@ -114,8 +115,10 @@ def compile_tree(part, sensor, *, samples=12, seed=0, noise=Noise(), min_margin=
                                   R.T @ model.mean_normal, R.T @ lift_axis(model.axis, model.mean_normal),
                                   model.features, counts[g.index], determination[g.index]))
     group_rows = [{"index": g.index, "label": np.flatnonzero(g.label).tolist(), "members": g.members.tolist(),
-                   "representative": g.representative, "reason": g.reason, "sectional_area_m2": g.sectional_area,
-                   "class": class_of.get(g.index)}
+                   "representative": g.representative if g.index in samples_by else None,
+                   "reason": g.reason or ("" if g.index in samples_by else
+                                          "no region left to observe at its attitude (noise-free or noisy)"),
+                   "sectional_area_m2": g.sectional_area, "class": class_of.get(g.index)}
                   for g in groups]
     adopted = sorted({n.rule for n in root.nodes() if n.kind == "split"})
     stats = {"shape_groups": len(groups), "attitudes": len(attitudes), "depth": root.depth(),
@@ -153,7 +156,7 @@ def _determination(model, R_rep, obs, truths, symmetry):
 
 
 
-def cache_key(part, sensor, *, samples=12, seed=0, noise=Noise(), min_margin=0.05, range_subdivisions=1):
+def cache_key(part, sensor, *, samples=24, seed=0, noise=Noise(), min_margin=0.05, range_subdivisions=1):
     """``str``: hex digest naming a compilation (part mesh, sensor, settings, compiler version)."""
     import hashlib
     import json

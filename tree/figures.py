@@ -32,7 +32,9 @@ def shape_tile(view, *, size=96):
 
 
 def apparent_shapes_sheet(views, groups, *, columns=10, size=96):
-    """All apparent shapes in a grid, each titled with its direction index and shape group."""
+    """All apparent shapes in a grid, each titled with its direction index and shape group
+    (the views at the default rotation about the view; the group's label is the majority over
+    three rotations, :func:`tree.apparent.apparent_shapes`)."""
     group_of = {int(m): g.index for g in groups for m in g.members}
     tiles = [label(shape_tile(v, size=size), f"{i} S{group_of.get(i, -1) + 1}") for i, v in enumerate(views)]
     blank = np.full_like(tiles[0], 255)

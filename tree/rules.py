@@ -9,11 +9,13 @@ within the attitude's range, rotation about the view, and noise.
 A rule's feature is a vector (:func:`vision.features.region_description`); a node tests one of
 its components against a threshold, like the paper's "from the inertia value (L1)". For every
 rule, component, and cut between the candidates sorted by their median value, the split's
-*margin* is the gap between the two sides' observations, ``P10(upper) - P90(lower)``, over
-their whole range, ``P90(upper) - P10(lower)`` (so up to a tenth of a side's observations may
-stray without closing the gap): positive means the sides are apart under the bench's noise.
-The split with the largest margin is adopted (most decisive first), the threshold at the
-middle of the gap, and both sides are split again until every attitude is alone. A set no
+*gap* is between the two sides' observations, ``P10(upper) - P90(lower)``, over their whole
+range, ``P90(upper) - P10(lower)`` (so up to a tenth of a side's observations may stray
+without closing it): positive means the sides are apart under the bench's noise. The
+observations are halved: one half orders the candidates and sets the threshold (the middle
+of its gap), the other checks it, and the *margin* is the smallest of the two gaps and the
+threshold's depth inside the checking half's gap. The split with the largest margin is
+adopted (most decisive first), and both sides are split again until every attitude is alone. A set no
 split separates with a margin of at least ``min_margin`` becomes an *ambiguous* leaf naming its
 attitudes and the best margin found: the paper's "beyond the scope" case.
 """
@@ -79,26 +81,44 @@ class Node:
             yield from c.nodes()
 
 
+def _gap(lo, hi):
+    """``(margin, threshold)`` of two sides' values (module docstring)."""
+    top, bottom = np.percentile(lo, 90), np.percentile(hi, 10)
+    span = np.percentile(hi, 90) - np.percentile(lo, 10)
+    if not span > 0:
+        return float("nan"), float("nan")
+    return float((bottom - top) / span), float((top + bottom) / 2)
+
+
 def _best_split(attitudes, samples, rules):
-    """``(margin, rule, component, threshold, lower, upper)`` of the best split, or None."""
+    """``(margin, rule, component, threshold, lower, upper)`` of the best split, or None.
+
+    The observations alternate between a fitting half (the order of the candidates and the
+    threshold) and a checking half; a split's margin is the smaller of the two halves' gaps,
+    and no larger than how far the fitted threshold lies inside the checking half's gap."""
     best = None
     for rule in rules:
         data = {a: np.array([s[rule] for s in samples[a]], dtype=np.float64) for a in attitudes}
+        fit = {a: data[a][0::2] for a in attitudes}
+        check = {a: data[a][1::2] if len(data[a]) > 1 else data[a] for a in attitudes}
         dims = data[attitudes[0]].shape[1]
         for k in range(dims):
-            med = sorted(attitudes, key=lambda a: (float(np.median(data[a][:, k])), a))
+            med = sorted(attitudes, key=lambda a: (float(np.median(fit[a][:, k])), a))
             for cut in range(1, len(med)):
                 lower, upper = med[:cut], med[cut:]
-                lo = np.concatenate([data[a][:, k] for a in lower])
-                hi = np.concatenate([data[a][:, k] for a in upper])
-                top, bottom = np.percentile(lo, 90), np.percentile(hi, 10)
-                span = np.percentile(hi, 90) - np.percentile(lo, 10)
-                if not span > 0:
+                m_fit, threshold = _gap(np.concatenate([fit[a][:, k] for a in lower]),
+                                        np.concatenate([fit[a][:, k] for a in upper]))
+                lo = np.concatenate([check[a][:, k] for a in lower])
+                hi = np.concatenate([check[a][:, k] for a in upper])
+                m_check, _ = _gap(lo, hi)
+                if np.isnan(m_fit) or np.isnan(m_check):
                     continue
-                margin = float((bottom - top) / span)
+                span = np.percentile(hi, 90) - np.percentile(lo, 10)
+                inside = min(threshold - np.percentile(lo, 90), np.percentile(hi, 10) - threshold) / span * 2
+                margin = min(m_fit, m_check, inside)
                 key = (margin, -abs(len(lower) - len(upper)))  # ties: the more even split
                 if best is None or key > best[0]:
-                    best = (key, rule, k, float((top + bottom) / 2), tuple(sorted(lower)), tuple(sorted(upper)))
+                    best = (key, rule, k, threshold, tuple(sorted(lower)), tuple(sorted(upper)))
     if best is None:
         return None
     (margin, _), rule, k, threshold, lower, upper = best

@@ -24,15 +24,21 @@ def sensor():
 
 def analytic_label(part, sensor, direction):
     """A convex part casts no shadow on itself: a face is detectable when it faces the viewer
-    and every light, brightly enough (the needle map's thresholds)."""
-    R = viewer_frame(direction)
+    and every light, brightly enough (the needle map's thresholds); the label is the majority
+    over the three rotations about the view that apparent_shapes takes."""
+    from tree.apparent import ROLLS_DEG
+
     S = np.asarray(sensor.light_dirs)
     c = np.cos(np.radians(sensor.max_incidence_deg))
-    out = []
-    for f in part.faces:
-        n = R @ np.asarray(f.direction)
-        out.append(bool(-n[2] >= c and (n @ S.T >= c).all() and (sensor.albedo * (n @ S.T) >= sensor.min_radiance).all()))
-    return np.array(out)
+    votes = np.zeros(len(part.faces), int)
+    for roll in np.radians(ROLLS_DEG):
+        turn = np.array([[np.cos(roll), np.sin(roll), 0], [-np.sin(roll), np.cos(roll), 0], [0, 0, 1.0]])
+        R = turn @ viewer_frame(direction)
+        for f in part.faces:
+            n = R @ np.asarray(f.direction)
+            votes[f.id] += bool(-n[2] >= c and (n @ S.T >= c).all()
+                                and (sensor.albedo * (n @ S.T) >= sensor.min_radiance).all())
+    return votes * 2 > len(ROLLS_DEG)
 
 
 def test_a_cube_seen_from_the_dome_matches_the_labels_worked_out_by_hand(cube, sensor):
