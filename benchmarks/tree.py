@@ -56,6 +56,11 @@ def run(names, figures):
             "ambiguous": st["ambiguous"], "seconds": seconds,
             "attitude_error_deg": {str(a.group + 1): a.determination["error_deg_median"] for a in tree.attitudes},
             "attitude_half_turns": {str(a.group + 1): a.determination["half_turns"] for a in tree.attitudes},
+            "attitude_error_up_to_half_turn_deg": {str(a.group + 1): a.determination["error_deg_median_up_to_half_turn"]
+                                                   for a in tree.attitudes},
+            "attitudes_within_5_deg_up_to_half_turn": sum(
+                1 for d in det if d["error_deg_median_up_to_half_turn"] is not None
+                and d["error_deg_median_up_to_half_turn"] <= 5.0),
             "attitudes_within_5_deg": sum(1 for d in det if d["error_deg_median"] is not None
                                           and d["error_deg_median"] <= 5.0),
         })
@@ -82,8 +87,8 @@ def report(res):
              "at 0.85 m; 60 dome directions, attitude ranges on the 240-direction dome, 24 noisy observations per "
              "attitude; compile time from the part loaded to the tree built (no cache).", "",
              "| part | symmetry | CAD faces | shape groups | attitudes | groups without one | classes (twins by "
-             "symmetry) | depth | splits | rules adopted | not separable | attitude error <= 5 deg (A1+A4, median "
-             "per attitude) | compile s |",
+             "symmetry) | depth | splits | rules adopted | not separable | attitudes with error <= 5 deg (A1+A4, "
+             "median per attitude); up to a half turn | compile s |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
         why = "; ".join(f"S{k}: {v}" for k, v in r["without"].items()) or "-"
@@ -92,12 +97,13 @@ def report(res):
         lines.append(f"| {r['part']} | {r['symmetry']} | {r['faces']} | {r['groups']} | {r['attitudes']} | {why} | "
                      f"{r['classes']}{f' ({twins})' if twins else ''} | {r['depth']} | "
                      f"{r['splits']} | {', '.join(r['rules']) or '-'} | {amb} | {r['attitudes_within_5_deg']} of "
-                     f"{r['attitudes']} | {r['seconds']:.1f} |")
-    lines += ["", "Median A1+A4 attitude error per attitude (degrees; a value near 180 is the half turn "
-              "the face shape did not settle):", ""]
+                     f"{r['attitudes']}; {r['attitudes_within_5_deg_up_to_half_turn']} | {r['seconds']:.1f} |")
+    lines += ["", "Median A1+A4 attitude error per attitude, degrees (a value near 180 is the half turn "
+              "about the view that the face shape did not settle), and in brackets up to that half turn:", ""]
     for r in res["rows"]:
-        lines.append(f"- {r['part']}: " + ", ".join(f"S{k} {v:.1f}" if v is not None else f"S{k} -"
-                                                   for k, v in r["attitude_error_deg"].items()))
+        up = r["attitude_error_up_to_half_turn_deg"]
+        lines.append(f"- {r['part']}: " + ", ".join(
+            (f"S{k} {v:.1f} ({up[k]:.1f})" if v is not None else f"S{k} -") for k, v in r["attitude_error_deg"].items()))
     lines += ["", "Target (issue 5): compile time <= 60 s per part."]
     return "\n".join(lines) + "\n"
 

@@ -17,7 +17,9 @@ Steps (the paper's "Deriving the interpretation tree"):
    class (:func:`tree.groups.symmetric_twins`), named by its largest;
 5. per attitude, the determination of direction and rotation (A1 and A4,
    :func:`vision.attitude.attitude_from_region`), its error measured on the observations up
-   to the part's symmetries.
+   to the part's symmetries, also up to a half turn about the view; an attitude whose
+   observations come out a half turn off more than a quarter of the time is marked
+   ``half_turn_settled: false``: the edge rules (A6, A7), not built yet, would settle it.
 
 Random numbers come from ``numpy.random.default_rng([seed, attitude, sample])``: the same part,
 sensor and settings give the same tree, byte for byte.
@@ -39,7 +41,7 @@ from vision.attitude import attitude_from_region, half_turn, lift_axis, rotation
 
 log = logging.getLogger(__name__)
 
-COMPILER_VERSION = 4  # bump when a change to the compiler changes its trees
+COMPILER_VERSION = 5  # bump when a change to the compiler changes its trees
 
 
 def _roll(angle):
@@ -145,13 +147,19 @@ def _determination(model, R_rep, obs, truths, symmetry):
             est = attitude_from_region(o.mean_normal, axis, n_obj, a_obj)
         except InputError:
             continue
-        errors.append(min(rotation_angle_deg(est, R @ S) for S in rotations))
-    e = np.array(errors)
+        turned = np.diag([-1.0, -1.0, 1.0]) @ est  # the same view, half a turn about it
+        errors.append((min(rotation_angle_deg(est, R @ S) for S in rotations),
+                       min(rotation_angle_deg(x, R @ S) for S in rotations for x in (est, turned))))
+    e = np.array([x for x, _ in errors])
+    e_half = np.array([y for _, y in errors])
     if not len(e):
-        return {"rules": ["A1", "A4"], "error_deg_median": None, "error_deg_p90": None, "half_turns": 0,
+        return {"rules": ["A1", "A4"], "error_deg_median": None, "error_deg_p90": None,
+                "error_deg_median_up_to_half_turn": None, "half_turns": 0, "half_turn_settled": False,
                 "observations": 0}
+    half_turns = int(np.sum(e > 150.0))
     return {"rules": ["A1", "A4"], "error_deg_median": float(np.median(e)), "error_deg_p90": float(np.percentile(e, 90)),
-            "half_turns": int(np.sum(e > 150.0)), "observations": int(len(e))}
+            "error_deg_median_up_to_half_turn": float(np.median(e_half)), "half_turns": half_turns,
+            "half_turn_settled": half_turns * 4 <= len(e), "observations": int(len(e))}
 
 
 
