@@ -42,6 +42,16 @@ class Moments:
     elongation: float
 
 
+def _axis_angle(direction):
+    """Radians in (-pi/2, pi/2] of an undirected 2-D axis ``direction``."""
+    angle = float(np.arctan2(direction[1], direction[0]))
+    if angle <= -np.pi / 2:
+        angle += np.pi
+    elif angle > np.pi / 2:
+        angle -= np.pi
+    return angle
+
+
 def mask_moments(mask):
     """:class:`Moments` of the True pixels of ``mask`` ((H, W) bool, at least one True)."""
     mask = np.asarray(mask)
@@ -63,12 +73,7 @@ def point_moments(points, weights=None):
     d = p - c
     m = np.array([np.sum(w * d[:, 0] ** 2), np.sum(w * d[:, 0] * d[:, 1]), np.sum(w * d[:, 1] ** 2)]) / total
     evals, evecs = np.linalg.eigh(np.array([[m[0], m[1]], [m[1], m[2]]]))
-    major = evecs[:, 1]
-    angle = float(np.arctan2(major[1], major[0]))
-    if angle <= -np.pi / 2:
-        angle += np.pi
-    elif angle > np.pi / 2:
-        angle -= np.pi
+    angle = _axis_angle(evecs[:, 1])
     return Moments(int(round(total)), c, m, angle, float(evals[0] / evals[1]) if evals[1] > 0 else 1.0)
 
 
@@ -128,12 +133,7 @@ def face_inertia(mask, normal, pixel):
     M = np.array([[m.second[0], m.second[1]], [m.second[1], m.second[2]]])
     Mf = A @ M @ A.T
     evals, evecs = np.linalg.eigh(Mf)
-    major = np.linalg.solve(A, evecs[:, 1])  # back into image offsets
-    angle = float(np.arctan2(major[1], major[0]))
-    if angle <= -np.pi / 2:
-        angle += np.pi
-    elif angle > np.pi / 2:
-        angle -= np.pi
+    angle = _axis_angle(np.linalg.solve(A, evecs[:, 1]))  # back into image offsets
     area = m.area * float(pixel) ** 2 * abs(np.linalg.det(deskew(normal)))
     return FaceInertia(float(area), evals, angle, float(evals[0] / evals[1]) if evals[1] > 0 else 1.0)
 
