@@ -58,6 +58,7 @@ def run(names, figures):
             "attitude_half_turns": {str(a.group + 1): a.determination["half_turns"] for a in tree.attitudes},
             "attitude_error_up_to_half_turn_deg": {str(a.group + 1): a.determination["error_deg_median_up_to_half_turn"]
                                                    for a in tree.attitudes},
+            "half_turn_open": [a.group + 1 for a in tree.attitudes if a.determination["half_turn_open"]],
             "attitudes_within_5_deg_up_to_half_turn": sum(
                 1 for d in det if d["error_deg_median_up_to_half_turn"] is not None
                 and d["error_deg_median_up_to_half_turn"] <= 5.0),
@@ -98,7 +99,10 @@ def report(res):
                      f"{r['classes']}{f' ({twins})' if twins else ''} | {r['depth']} | "
                      f"{r['splits']} | {', '.join(r['rules']) or '-'} | {amb} | {r['attitudes_within_5_deg']} of "
                      f"{r['attitudes']}; {r['attitudes_within_5_deg_up_to_half_turn']} | {r['seconds']:.1f} |")
-    lines += ["", "Median A1+A4 attitude error per attitude, degrees (a value near 180 is the half turn "
+    lines += ["", "Attitudes whose region is symmetric about its centre, so that it gives the rotation "
+              "only up to a half turn (the edge rules would settle it): " + "; ".join(
+                  f"{r['part']}: " + (" ".join(f"S{a}" for a in r["half_turn_open"]) or "none") for r in res["rows"]) + ".",
+              "", "Median A1+A4 attitude error per attitude, degrees (a value near 180 is the half turn "
               "about the view that the face shape did not settle), and in brackets up to that half turn:", ""]
     for r in res["rows"]:
         up = r["attitude_error_up_to_half_turn_deg"]

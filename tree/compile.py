@@ -15,11 +15,15 @@ Steps (the paper's "Deriving the interpretation tree"):
 4. the classification part, by measured rule adoption (:mod:`tree.rules`), over classes of
    attitudes: attitudes the part's symmetries map onto each other look the same and are one
    class (:func:`tree.groups.symmetric_twins`), named by its largest;
-5. per attitude, the determination of direction and rotation (A1 and A4,
+5. per attitude, the determination of direction and rotation (A1: the EGI mass centre; A4: the
+   face shape's best circular shift against the work model's,
    :func:`vision.attitude.attitude_from_region`), its error measured on the observations up
-   to the part's symmetries, also up to a half turn about the view; an attitude whose
-   observations come out a half turn off more than a quarter of the time is marked
-   ``half_turn_settled: false``: the edge rules (A6, A7), not built yet, would settle it.
+   to the part's symmetries, also up to a half turn about the view. The end of the axis is
+   chosen by the area's skew along it (A3); a work model whose region is symmetric about its
+   centre (skew and half-turned ``d(theta)`` alike) is marked ``half_turn_open``: from that
+   region alone the rotation is known up to a half turn, which the edge rules (A6, A7, not
+   built yet) would settle. ``half_turn_settled`` says whether at most a quarter of the
+   observations came out a half turn off.
 
 Random numbers come from ``numpy.random.default_rng([seed, attitude, sample])``: the same part,
 sensor and settings give the same tree, byte for byte.
@@ -37,11 +41,13 @@ from tree.groups import shape_groups, symmetric_twins
 from tree.observe import Noise, observe
 from tree.rules import build_classification
 from tree.tree_file import Attitude, Tree
-from vision.attitude import attitude_from_region, half_turn, lift_axis, rotation_angle_deg
+from vision.attitude import attitude_from_region, lift_axis, rotation_angle_deg, shape_rotation
+from vision.features import axis_skew, image_angle, plane_angle
 
 log = logging.getLogger(__name__)
 
-COMPILER_VERSION = 5  # bump when a change to the compiler changes its trees
+COMPILER_VERSION = 7  # bump when a change to the compiler changes its trees
+SKEW_MIN = 0.1  # a work model's skewness below this says nothing about the axis's ends
 
 
 def _roll(angle):
@@ -115,7 +121,8 @@ def compile_tree(part, sensor, *, samples=24, seed=0, noise=Noise(), min_margin=
         model, R = models[g.index]
         attitudes.append(Attitude(g.index, np.asarray(-R[2]), np.asarray(R), g.sectional_area,
                                   R.T @ model.mean_normal, R.T @ lift_axis(model.axis, model.mean_normal),
-                                  model.features, counts[g.index], determination[g.index]))
+                                  {**model.features, "A4_shape": model.shape}, counts[g.index],
+                                  determination[g.index]))
     group_rows = [{"index": g.index, "label": np.flatnonzero(g.label).tolist(), "members": g.members.tolist(),
                    "representative": g.representative if g.index in samples_by else None,
                    "reason": g.reason or ("" if g.index in samples_by else
@@ -140,10 +147,16 @@ def _determination(model, R_rep, obs, truths, symmetry):
     rotations = symmetry.rotations()
     n_obj = R_rep.T @ model.mean_normal
     a_obj = R_rep.T @ lift_axis(model.axis, model.mean_normal)
+    alpha = plane_angle(model.axis, model.mean_normal)  # the model's axis from its image x, in its face plane
+    skew = axis_skew(model.mask, model.mean_normal, model.axis)
     errors = []
     for o, R in zip(obs, truths):
-        axis = o.axis + half_turn(o.features["L2"], model.features["L2"])
         try:
+            axis = image_angle(alpha + shape_rotation(o.shape, model.shape), o.mean_normal)
+            # A3: the area leans to the same end of the axis as the model's (a symmetric outline
+            # leaves d(theta) a half turn open)
+            if abs(skew) > SKEW_MIN and np.sign(axis_skew(o.mask, o.mean_normal, axis)) != np.sign(skew):
+                axis += np.pi
             est = attitude_from_region(o.mean_normal, axis, n_obj, a_obj)
         except InputError:
             continue
@@ -152,13 +165,17 @@ def _determination(model, R_rep, obs, truths, symmetry):
                        min(rotation_angle_deg(x, R @ S) for S in rotations for x in (est, turned))))
     e = np.array([x for x, _ in errors])
     e_half = np.array([y for _, y in errors])
+    d = np.asarray(model.shape)
+    symmetric = bool(abs(skew) <= SKEW_MIN
+                     and np.linalg.norm(np.roll(d, len(d) // 2) - d) <= 0.1 * np.linalg.norm(d))
     if not len(e):
-        return {"rules": ["A1", "A4"], "error_deg_median": None, "error_deg_p90": None,
+        return {"rules": ["A1", "A4", "A3"], "error_deg_median": None, "error_deg_p90": None,
                 "error_deg_median_up_to_half_turn": None, "half_turns": 0, "half_turn_settled": False,
-                "observations": 0}
+                "model_skew": skew, "half_turn_open": symmetric, "observations": 0}
     half_turns = int(np.sum(e > 150.0))
-    return {"rules": ["A1", "A4"], "error_deg_median": float(np.median(e)), "error_deg_p90": float(np.percentile(e, 90)),
+    return {"rules": ["A1", "A4", "A3"], "error_deg_median": float(np.median(e)), "error_deg_p90": float(np.percentile(e, 90)),
             "error_deg_median_up_to_half_turn": float(np.median(e_half)), "half_turns": half_turns,
+            "model_skew": skew, "half_turn_open": symmetric,
             "half_turn_settled": half_turns * 4 <= len(e), "observations": int(len(e))}
 
 

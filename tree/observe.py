@@ -16,7 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from scenes.errors import InputError
-from vision.features import canonical_axis, mean_normal, region_description
+from vision.features import canonical_axis, face_shape, mean_normal, region_description
+
+SHAPE_BINS = 72  # the rotation rule's face shape: 5 deg bins
 from vision.regions import label_regions
 
 
@@ -81,12 +83,18 @@ class Observation:
         Its canonical axis (:func:`vision.features.canonical_axis`), radians in the image.
     regions : int
         Isolated regions of the part.
+    shape : (72,) float64
+        The target's face shape ``d(theta)`` from the image x axis, for the rotation rule.
+    mask : (H, W) bool
+        The target's pixels.
     """
 
     features: dict
     mean_normal: np.ndarray
     axis: float
     regions: int
+    shape: np.ndarray
+    mask: np.ndarray
 
 
 def observe(view, egi_directions, *, noise=None, rng=None):
@@ -101,4 +109,5 @@ def observe(view, egi_directions, *, noise=None, rng=None):
     z = depth[mask & np.isfinite(depth)]
     pixel = (float(np.median(z)) if z.size else 1.0) / float(view.K[0, 0])
     n = mean_normal(normals[mask], pixel)
-    return Observation(features, n, canonical_axis(mask, n, pixel), len(regions))
+    return Observation(features, n, canonical_axis(mask, n, pixel), len(regions),
+                       face_shape(mask, n, pixel, bins=SHAPE_BINS, reference=0.0), mask)

@@ -2,8 +2,9 @@
 
 Within a representative attitude's range, the viewer direction follows from the mass centre of
 the region's EGI (rule A1: its mean normal, which belongs to a known direction of the part) and
-the rotation about it from the canonical axis of the region's original face shape (A4: the
-major axis, its end chosen by matching ``d(theta)`` with the work model's). Both are matched to the same
+the rotation about it from the region's original face shape (A4): the circular shift that
+best turns the work model's ``d(theta)`` onto the observed one (:func:`shape_rotation`) moves
+the model's axis into the observation. Both are matched to the same
 two directions of the work model, in the object frame, by the two-vector (TRIAD) fit.
 Edges (A6, A7), which would settle a region symmetric about its axis, are not used yet.
 """
@@ -63,6 +64,23 @@ def half_turn(shape, model_shape):
     same = np.linalg.norm(d - m)
     turned = np.linalg.norm(np.roll(d, len(d) // 2) - m)
     return float(np.pi) if turned < same else 0.0
+
+
+def shape_rotation(shape, model_shape):
+    """Radians ``phi`` in [0, 2 pi) that turn the work model's face shape onto the observed one,
+    ``shape(theta) ~ model_shape(theta - phi)`` (both ``d(theta)`` from their own image-x
+    reference, :func:`vision.features.face_shape`): the best circular shift, refined by a
+    parabola through its neighbours (rule A4 on the whole outline, not only its axis)."""
+    d, m = np.asarray(shape, dtype=np.float64), np.asarray(model_shape, dtype=np.float64)
+    if d.shape != m.shape or d.ndim != 1 or len(d) < 3:
+        raise InputError(f"shape: {d.shape} bins; expected the work model's {m.shape}, at least 3")
+    n = len(d)
+    cost = np.array([np.sum((np.roll(m, k) - d) ** 2) for k in range(n)])
+    k = int(np.argmin(cost))
+    a, b, c = cost[(k - 1) % n], cost[k], cost[(k + 1) % n]
+    den = a - 2 * b + c
+    frac = 0.5 * (a - c) / den if den > 0 else 0.0
+    return float(((k + np.clip(frac, -0.5, 0.5)) * 2 * np.pi / n) % (2 * np.pi))
 
 
 def rotation_angle_deg(R_a, R_b):

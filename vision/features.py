@@ -138,12 +138,13 @@ def face_inertia(mask, normal, pixel):
     return FaceInertia(float(area), evals, angle, float(evals[0] / evals[1]) if evals[1] > 0 else 1.0)
 
 
-def face_shape(mask, normal, pixel, *, bins=36):
+def face_shape(mask, normal, pixel, *, bins=36, reference=None):
     """The original face shape ``d(theta)``: ``(bins,) float64`` metres from the mass centre
-    to the boundary, the farthest boundary point in each angular bin of the face plane, theta
-    measured from the major axis (:func:`face_inertia`); bins without a boundary point take
-    their neighbours' mean. The axis has two ends: compare with the curve shifted by half
-    its length too."""
+    to the boundary, the farthest boundary point in each angular bin of the face plane (bin k
+    holds theta in [k, k + 1) * 2 pi / bins), theta measured in the face plane from the major
+    axis (:func:`face_inertia`), or from the image direction ``reference`` (radians) when
+    given; bins without a boundary point take their neighbours' mean. The axis has two ends:
+    compare with the curve shifted by half its length too."""
     import cv2
 
     mask = np.asarray(mask)
@@ -153,7 +154,8 @@ def face_shape(mask, normal, pixel, *, bins=36):
     v, u = np.nonzero(mask & ~inner.astype(bool))
     A = deskew(normal) * float(pixel)
     p = (np.stack([u - m.centroid[0], v - m.centroid[1]], axis=1)) @ A.T
-    axis = A @ np.array([np.cos(fi.major_axis), np.sin(fi.major_axis)])
+    start = fi.major_axis if reference is None else float(reference)
+    axis = A @ np.array([np.cos(start), np.sin(start)])
     axis /= np.linalg.norm(axis)
     ortho = np.array([-axis[1], axis[0]])
     theta = np.arctan2(p @ ortho, p @ axis) % (2 * np.pi)
@@ -172,6 +174,43 @@ def face_shape(mask, normal, pixel, *, bins=36):
         fill = np.where(count > 0, np.nansum(near, axis=0) / np.maximum(count, 1), np.nan)
         d[gap] = fill[gap]
     return d
+
+
+def plane_angle(image_angle, normal, reference=0.0):
+    """Radians in the face plane (of unit ``normal``, camera frame) from the image direction
+    ``reference`` to the image direction ``image_angle``, both taken into the plane through the
+    affine matrix (:func:`deskew`); the inverse of :func:`image_angle`."""
+    A = deskew(normal)
+    r = A @ np.array([np.cos(reference), np.sin(reference)])
+    r /= np.linalg.norm(r)
+    x = A @ np.array([np.cos(image_angle), np.sin(image_angle)])
+    return float(np.arctan2(r[0] * x[1] - r[1] * x[0], r @ x))
+
+
+def image_angle(plane_angle_, normal, reference=0.0):
+    """Radians in the image of the face-plane direction ``plane_angle_`` from ``reference``
+    (see :func:`plane_angle`)."""
+    A = deskew(normal)
+    r = A @ np.array([np.cos(reference), np.sin(reference)])
+    r /= np.linalg.norm(r)
+    o = np.array([-r[1], r[0]])
+    d = np.linalg.solve(A, np.cos(plane_angle_) * r + np.sin(plane_angle_) * o)
+    return float(np.arctan2(d[1], d[0]))
+
+
+def axis_skew(mask, normal, angle):
+    """The region's skewness along the image direction ``angle`` (radians), measured in the face
+    plane: third over second moment^1.5 of its pixels' offsets from the mass centre (0 for a
+    region symmetric about its centre; its sign says which end of an axis the area leans to)."""
+    mask = np.asarray(mask)
+    m = mask_moments(mask)
+    v, u = np.nonzero(mask)
+    A = deskew(normal)
+    p = np.stack([u - m.centroid[0], v - m.centroid[1]], axis=1) @ A.T
+    a = A @ np.array([np.cos(angle), np.sin(angle)])
+    x = p @ (a / np.linalg.norm(a))
+    m2 = np.mean(x**2)
+    return float(np.mean(x**3) / m2**1.5) if m2 > 0 else 0.0
 
 
 def egi(normals, weights, directions):
