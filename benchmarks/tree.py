@@ -88,7 +88,7 @@ def report(res):
              "at 0.85 m; 60 dome directions, attitude ranges on the 240-direction dome, 24 noisy observations per "
              "attitude; compile time from the part loaded to the tree built (no cache).", "",
              "| part | symmetry | CAD faces | shape groups | attitudes | groups without one | classes (twins by "
-             "symmetry) | depth | splits | rules adopted | not separable | attitudes with error <= 5 deg (A1+A4, "
+             "symmetry) | depth | splits | rules adopted | not separable | attitudes with error <= 5 deg (A1+A4+A3, "
              "median per attitude); up to a half turn | compile s |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:

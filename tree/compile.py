@@ -18,7 +18,7 @@ Steps (the paper's "Deriving the interpretation tree"):
 5. per attitude, the determination of direction and rotation (A1: the EGI mass centre; A4: the
    face shape's best circular shift against the work model's,
    :func:`vision.attitude.attitude_from_region`), its error measured on the observations up
-   to the part's symmetries, also up to a half turn about the view. The end of the axis is
+   to the part's symmetries, also up to a half turn about the face's normal. The end of the axis is
    chosen by the area's skew along it (A3); a work model whose region is symmetric about its
    centre (skew and half-turned ``d(theta)`` alike) is marked ``half_turn_open``: from that
    region alone the rotation is known up to a half turn, which the edge rules (A6, A7, not
@@ -35,6 +35,7 @@ import time
 import numpy as np
 
 from scenes.errors import InputError
+from scenes.transforms import axis_angle_matrix
 from tree.apparent import Viewer, apparent_shapes
 from tree.dome import dodecahedral_dome, viewer_frame
 from tree.groups import shape_groups, symmetric_twins
@@ -46,7 +47,7 @@ from vision.features import axis_skew, image_angle, plane_angle
 
 log = logging.getLogger(__name__)
 
-COMPILER_VERSION = 7  # bump when a change to the compiler changes its trees
+COMPILER_VERSION = 8  # bump when a change to the compiler changes its trees
 SKEW_MIN = 0.1  # a work model's skewness below this says nothing about the axis's ends
 
 
@@ -119,10 +120,12 @@ def compile_tree(part, sensor, *, samples=24, seed=0, noise=Noise(), min_margin=
         if g.index not in samples_by:
             continue
         model, R = models[g.index]
+        t = model.target
         attitudes.append(Attitude(g.index, np.asarray(-R[2]), np.asarray(R), g.sectional_area,
-                                  R.T @ model.mean_normal, R.T @ lift_axis(model.axis, model.mean_normal),
-                                  {**model.features, "A4_shape": model.shape}, counts[g.index],
-                                  determination[g.index]))
+                                  R.T @ t.mean_normal, R.T @ lift_axis(t.axis, t.mean_normal),
+                                  {**model.features, "A4_shape": t.shape,
+                                   "regions_inertia": np.array([p.inertia for p in model.parts]).ravel()},
+                                  counts[g.index], determination[g.index]))
     group_rows = [{"index": g.index, "label": np.flatnonzero(g.label).tolist(), "members": g.members.tolist(),
                    "representative": g.representative if g.index in samples_by else None,
                    "reason": g.reason or ("" if g.index in samples_by else
@@ -143,73 +146,46 @@ def compile_tree(part, sensor, *, samples=24, seed=0, noise=Noise(), min_margin=
 
 
 def _determination(model, R_rep, obs, truths, symmetry):
-    """The A1 + A4 attitude error over the observations, degrees, up to the part's symmetries."""
+    """The A1 + A4 + A3 attitude error over the observations, degrees, up to the part's
+    symmetries (and up to a half turn about the target face's normal: the ambiguity a region
+    symmetric about its centre leaves)."""
     rotations = symmetry.rotations()
-    n_obj = R_rep.T @ model.mean_normal
-    a_obj = R_rep.T @ lift_axis(model.axis, model.mean_normal)
-    alpha = plane_angle(model.axis, model.mean_normal)  # the model's axis from its image x, in its face plane
-    skew = axis_skew(model.mask, model.mean_normal, model.axis)
+    # the work model's regions: each one's directions in the object frame, its axis in its plane
+    refs = []
+    for part in model.parts:
+        refs.append((part, R_rep.T @ part.mean_normal, R_rep.T @ lift_axis(part.axis, part.mean_normal),
+                     plane_angle(part.axis, part.mean_normal), axis_skew(part.mask, part.mean_normal, part.axis)))
     errors = []
     for o, R in zip(obs, truths):
+        t = o.target
+        # which of the model's regions the target is: the nearest original face inertia
+        part, n_obj, a_obj, alpha, skew = min(
+            refs, key=lambda r: abs(t.inertia[0] - r[0].inertia[0]) / r[0].inertia[0]
+            + abs(t.inertia[1] - r[0].inertia[1]))
         try:
-            axis = image_angle(alpha + shape_rotation(o.shape, model.shape), o.mean_normal)
+            axis = image_angle(alpha + shape_rotation(t.shape, part.shape), t.mean_normal)
             # A3: the area leans to the same end of the axis as the model's (a symmetric outline
             # leaves d(theta) a half turn open)
-            if abs(skew) > SKEW_MIN and np.sign(axis_skew(o.mask, o.mean_normal, axis)) != np.sign(skew):
+            if abs(skew) > SKEW_MIN and np.sign(axis_skew(t.mask, t.mean_normal, axis)) != np.sign(skew):
                 axis += np.pi
-            est = attitude_from_region(o.mean_normal, axis, n_obj, a_obj)
+            est = attitude_from_region(t.mean_normal, axis, n_obj, a_obj)
         except InputError:
             continue
-        turned = np.diag([-1.0, -1.0, 1.0]) @ est  # the same view, half a turn about it
+        turned = est @ axis_angle_matrix(n_obj, np.pi)  # the same face, half a turn about its normal
         errors.append((min(rotation_angle_deg(est, R @ S) for S in rotations),
                        min(rotation_angle_deg(x, R @ S) for S in rotations for x in (est, turned))))
     e = np.array([x for x, _ in errors])
     e_half = np.array([y for _, y in errors])
-    d = np.asarray(model.shape)
-    symmetric = bool(abs(skew) <= SKEW_MIN
+    target = refs[0]
+    d = np.asarray(target[0].shape)
+    symmetric = bool(abs(target[4]) <= SKEW_MIN
                      and np.linalg.norm(np.roll(d, len(d) // 2) - d) <= 0.1 * np.linalg.norm(d))
+    out = {"rules": ["A1", "A4", "A3"], "model_regions": len(refs), "model_skew": target[4],
+           "half_turn_open": symmetric, "observations": int(len(e))}
     if not len(e):
-        return {"rules": ["A1", "A4", "A3"], "error_deg_median": None, "error_deg_p90": None,
-                "error_deg_median_up_to_half_turn": None, "half_turns": 0, "half_turn_settled": False,
-                "model_skew": skew, "half_turn_open": symmetric, "observations": 0}
+        return {**out, "error_deg_median": None, "error_deg_p90": None, "error_deg_median_up_to_half_turn": None,
+                "half_turns": 0, "half_turn_settled": False}
     half_turns = int(np.sum(e > 150.0))
-    return {"rules": ["A1", "A4", "A3"], "error_deg_median": float(np.median(e)), "error_deg_p90": float(np.percentile(e, 90)),
+    return {**out, "error_deg_median": float(np.median(e)), "error_deg_p90": float(np.percentile(e, 90)),
             "error_deg_median_up_to_half_turn": float(np.median(e_half)), "half_turns": half_turns,
-            "model_skew": skew, "half_turn_open": symmetric,
-            "half_turn_settled": half_turns * 4 <= len(e), "observations": int(len(e))}
-
-
-
-
-def cache_key(part, sensor, *, samples=24, seed=0, noise=Noise(), min_margin=0.05, range_subdivisions=1):
-    """``str``: hex digest naming a compilation (part mesh, sensor, settings, compiler version)."""
-    import hashlib
-    import json
-
-    from tree.tree_file import SCHEMA
-
-    blob = json.dumps({"schema": SCHEMA, "compiler": COMPILER_VERSION, "mesh": part.mesh_hash,
-                       "sensor": sensor.to_dict(), "noise": noise.to_dict(), "samples": samples, "seed": seed,
-                       "min_margin": min_margin, "range_subdivisions": range_subdivisions}, sort_keys=True)
-    return hashlib.sha256(blob.encode()).hexdigest()
-
-
-def cached_tree(part, sensor, *, cache=True, progress=None, **settings):
-    """``(tree, from_cache)``: :func:`compile_tree`, kept in the cache folder by
-    :func:`cache_key` (a damaged cache file is compiled again and replaced)."""
-    from scenes.files import cache_dir
-    from tree.tree_file import load_tree, save_tree
-
-    path = cache_dir() / "trees" / f"{part.name}-{cache_key(part, sensor, **settings)[:20]}.json"
-    if cache and path.exists():
-        try:
-            tree = load_tree(path)
-            tree.check(part, sensor)
-            return tree, True
-        except InputError as e:
-            log.warning("cached tree %s unusable (%s); compiling again", path, e)
-    tree = compile_tree(part, sensor, progress=progress, **settings)
-    if cache:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        save_tree(tree, path)
-    return tree, False
+            "half_turn_settled": half_turns * 4 <= len(e)}

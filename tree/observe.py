@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from scenes.errors import InputError
-from vision.features import canonical_axis, face_shape, mean_normal, region_description
+from vision.features import canonical_axis, face_inertia, face_shape, mean_normal, region_description
 
 SHAPE_BINS = 72  # the rotation rule's face shape: 5 deg bins
 from vision.regions import label_regions
@@ -70,31 +70,62 @@ def synthetic_maps(view, noise=None, rng=None):
 
 
 @dataclass(frozen=True, eq=False)
+class RegionView:
+    """One region of an observation, as the direction and rotation rules use it.
+
+    Attributes
+    ----------
+    inertia : (2,) float64
+        ``[sqrt(area) m, elongation]`` of its original face inertia.
+    mean_normal : (3,) float64
+        EGI mass centre, camera frame.
+    axis : float
+        Canonical axis (:func:`vision.features.canonical_axis`), radians in the image.
+    shape : (72,) float64
+        Face shape ``d(theta)`` from the image x axis.
+    mask : (H, W) bool
+        Its pixels.
+    """
+
+    inertia: np.ndarray
+    mean_normal: np.ndarray
+    axis: float
+    shape: np.ndarray
+    mask: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
 class Observation:
     """What the recognizer computes from the maps of one view.
 
     Attributes
     ----------
     features : dict of str -> (k,) float64
-        :func:`vision.features.region_description` of the largest region.
-    mean_normal : (3,) float64
-        The target region's EGI mass centre, camera frame.
-    axis : float
-        Its canonical axis (:func:`vision.features.canonical_axis`), radians in the image.
-    regions : int
-        Isolated regions of the part.
-    shape : (72,) float64
-        The target's face shape ``d(theta)`` from the image x axis, for the rotation rule.
-    mask : (H, W) bool
-        The target's pixels.
+        :func:`vision.features.region_description` of the largest region (the target).
+    parts : tuple of RegionView
+        The largest regions (at most four), the target first.
     """
 
     features: dict
-    mean_normal: np.ndarray
-    axis: float
-    regions: int
-    shape: np.ndarray
-    mask: np.ndarray
+    parts: tuple
+
+    @property
+    def target(self):
+        return self.parts[0]
+
+    @property
+    def regions(self):
+        return len(self.parts)
+
+
+def _region_view(labels, label, normals, depth, K):
+    mask = labels == label
+    z = depth[mask & np.isfinite(depth)]
+    pixel = (float(np.median(z)) if z.size else 1.0) / float(K[0, 0])
+    n = mean_normal(normals[mask], pixel)
+    fi = face_inertia(mask, n, pixel)
+    return RegionView(np.array([np.sqrt(fi.area), fi.elongation]), n, canonical_axis(mask, n, pixel),
+                      face_shape(mask, n, pixel, bins=SHAPE_BINS, reference=0.0), mask)
 
 
 def observe(view, egi_directions, *, noise=None, rng=None):
@@ -103,11 +134,5 @@ def observe(view, egi_directions, *, noise=None, rng=None):
     labels, regions = label_regions(solved, normals, depth=depth, K=view.K)
     if not regions:
         return None
-    target = regions[0]
-    features = region_description(labels, regions, target.label, normals, depth, view.K, egi_directions)
-    mask = labels == target.label
-    z = depth[mask & np.isfinite(depth)]
-    pixel = (float(np.median(z)) if z.size else 1.0) / float(view.K[0, 0])
-    n = mean_normal(normals[mask], pixel)
-    return Observation(features, n, canonical_axis(mask, n, pixel), len(regions),
-                       face_shape(mask, n, pixel, bins=SHAPE_BINS, reference=0.0), mask)
+    features = region_description(labels, regions, regions[0].label, normals, depth, view.K, egi_directions)
+    return Observation(features, tuple(_region_view(labels, r.label, normals, depth, view.K) for r in regions[:4]))
