@@ -189,3 +189,37 @@ def _determination(model, R_rep, obs, truths, symmetry):
     return {**out, "error_deg_median": float(np.median(e)), "error_deg_p90": float(np.percentile(e, 90)),
             "error_deg_median_up_to_half_turn": float(np.median(e_half)), "half_turns": half_turns,
             "half_turn_settled": half_turns * 4 <= len(e)}
+
+
+def cache_key(part, sensor, *, samples=24, seed=0, noise=Noise(), min_margin=0.05, range_subdivisions=1):
+    """``str``: hex digest naming a compilation (part mesh, sensor, settings, compiler version)."""
+    import hashlib
+    import json
+
+    from tree.tree_file import SCHEMA
+
+    blob = json.dumps({"schema": SCHEMA, "compiler": COMPILER_VERSION, "mesh": part.mesh_hash,
+                       "sensor": sensor.to_dict(), "noise": noise.to_dict(), "samples": samples, "seed": seed,
+                       "min_margin": min_margin, "range_subdivisions": range_subdivisions}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def cached_tree(part, sensor, *, cache=True, progress=None, **settings):
+    """``(tree, from_cache)``: :func:`compile_tree`, kept in the cache folder by
+    :func:`cache_key` (a damaged cache file is compiled again and replaced)."""
+    from scenes.files import cache_dir
+    from tree.tree_file import load_tree, save_tree
+
+    path = cache_dir() / "trees" / f"{part.name}-{cache_key(part, sensor, **settings)[:20]}.json"
+    if cache and path.exists():
+        try:
+            tree = load_tree(path)
+            tree.check(part, sensor)
+            return tree, True
+        except InputError as e:
+            log.warning("cached tree %s unusable (%s); compiling again", path, e)
+    tree = compile_tree(part, sensor, progress=progress, **settings)
+    if cache:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        save_tree(tree, path)
+    return tree, False
