@@ -102,8 +102,8 @@ def report(res):
     lines += ["", "Attitudes whose region is symmetric about its centre, so that it gives the rotation "
               "only up to a half turn (the edge rules would settle it): " + "; ".join(
                   f"{r['part']}: " + (" ".join(f"S{a}" for a in r["half_turn_open"]) or "none") for r in res["rows"]) + ".",
-              "", "Median A1+A4 attitude error per attitude, degrees (a value near 180 is the half turn "
-              "about the view that the face shape did not settle), and in brackets up to that half turn:", ""]
+              "", "Median A1+A4+A3 attitude error per attitude, degrees (a value near 180 is a half turn "
+              "about the face's normal that the region did not settle), and in brackets up to that half turn:", ""]
     for r in res["rows"]:
         up = r["attitude_error_up_to_half_turn_deg"]
         lines.append(f"- {r['part']}: " + ", ".join(
