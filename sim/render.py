@@ -491,7 +491,10 @@ def _cast_scalar(mi, scene, origin, dirs, lights):  # pragma: no cover - the las
         out["valid"][i], out["t"][i], out["shape"][i], out["n"][i] = True, si.t, index_of[si.shape.id()], n / np.linalg.norm(n)
         out["prim"][i] = si.prim_index
         for k, light in enumerate(lights):
-            if light.kind == "point":
+            if isinstance(light, np.ndarray):  # a direction per ray
+                s = light[i]
+                ray = si.spawn_ray(mi.Vector3f(*map(float, s)))
+            elif light.kind == "point":
                 ray = si.spawn_ray_to(mi.Point3f(*map(float, light.position)))
                 s = np.asarray(light.position) - (origins[i] + d * si.t)
             else:

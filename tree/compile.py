@@ -47,7 +47,7 @@ from vision.features import axis_skew, image_angle, plane_angle
 
 log = logging.getLogger(__name__)
 
-COMPILER_VERSION = 8  # bump when a change to the compiler changes its trees
+COMPILER_VERSION = 9  # bump when a change to the compiler changes its trees
 SKEW_MIN = 0.1  # a work model's skewness below this says nothing about the axis's ends
 
 
@@ -121,11 +121,16 @@ def compile_tree(part, sensor, *, samples=24, seed=0, noise=Noise(), min_margin=
             continue
         model, R = models[g.index]
         t = model.target
+        regions = {}
+        for k, p in enumerate(model.parts):  # what the direction and rotation rules need of each region
+            regions.update({f"region{k}_inertia": p.inertia, f"region{k}_normal": R.T @ p.mean_normal,
+                            f"region{k}_axis": R.T @ lift_axis(p.axis, p.mean_normal),
+                            f"region{k}_plane_angle": np.array([plane_angle(p.axis, p.mean_normal)]),
+                            f"region{k}_shape": p.shape, f"region{k}_coverage": np.array([p.coverage]),
+                            f"region{k}_skew": np.array([p.skew])})
         attitudes.append(Attitude(g.index, np.asarray(-R[2]), np.asarray(R), g.sectional_area,
                                   R.T @ t.mean_normal, R.T @ lift_axis(t.axis, t.mean_normal),
-                                  {**model.features, "A4_shape": t.shape,
-                                   "regions_inertia": np.array([p.inertia for p in model.parts]).ravel()},
-                                  counts[g.index], determination[g.index]))
+                                  {**model.features, **regions}, counts[g.index], determination[g.index]))
     group_rows = [{"index": g.index, "label": np.flatnonzero(g.label).tolist(), "members": g.members.tolist(),
                    "representative": g.representative if g.index in samples_by else None,
                    "reason": g.reason or ("" if g.index in samples_by else
@@ -145,29 +150,45 @@ def compile_tree(part, sensor, *, samples=24, seed=0, noise=Noise(), min_margin=
                 tuple(group_rows), tuple(attitudes), root, stats)
 
 
+def determine_axis(observed, model, alpha):
+    """Radians in the image: where the work model region ``model``'s axis (at ``alpha`` from its
+    image x, in its face plane) lies in the ``observed`` region (both
+    :class:`tree.observe.RegionView`).
+
+    A4: the circular shift that turns the model's ``d(theta)`` onto the observed one, when both
+    curves hold a boundary point in at least 90% of their bins; otherwise (a face not
+    star-shaped about its mass centre, whose filled-in bins differ between views) the observed
+    canonical axis. A3: the end of the axis where the area leans the same way as the model's,
+    when both skews are clear of ``SKEW_MIN`` (a symmetric outline leaves the shift a half turn
+    open).
+    """
+    if observed.coverage >= 0.9 and model.coverage >= 0.9:
+        axis = image_angle(alpha + shape_rotation(observed.shape, model.shape), observed.mean_normal)
+    else:
+        axis = observed.axis
+    if abs(model.skew) > SKEW_MIN:
+        skew = axis_skew(observed.mask, observed.mean_normal, axis)
+        if abs(skew) > SKEW_MIN and np.sign(skew) != np.sign(model.skew):
+            axis += np.pi
+    return float(axis)
+
+
 def _determination(model, R_rep, obs, truths, symmetry):
     """The A1 + A4 + A3 attitude error over the observations, degrees, up to the part's
     symmetries (and up to a half turn about the target face's normal: the ambiguity a region
     symmetric about its centre leaves)."""
     rotations = symmetry.rotations()
     # the work model's regions: each one's directions in the object frame, its axis in its plane
-    refs = []
-    for part in model.parts:
-        refs.append((part, R_rep.T @ part.mean_normal, R_rep.T @ lift_axis(part.axis, part.mean_normal),
-                     plane_angle(part.axis, part.mean_normal), axis_skew(part.mask, part.mean_normal, part.axis)))
+    refs = [(part, R_rep.T @ part.mean_normal, R_rep.T @ lift_axis(part.axis, part.mean_normal),
+             plane_angle(part.axis, part.mean_normal)) for part in model.parts]
     errors = []
     for o, R in zip(obs, truths):
         t = o.target
         # which of the model's regions the target is: the nearest original face inertia
-        part, n_obj, a_obj, alpha, skew = min(
-            refs, key=lambda r: abs(t.inertia[0] - r[0].inertia[0]) / r[0].inertia[0]
-            + abs(t.inertia[1] - r[0].inertia[1]))
+        part, n_obj, a_obj, alpha = min(refs, key=lambda r: abs(t.inertia[0] - r[0].inertia[0]) / r[0].inertia[0]
+                                        + abs(t.inertia[1] - r[0].inertia[1]))
         try:
-            axis = image_angle(alpha + shape_rotation(t.shape, part.shape), t.mean_normal)
-            # A3: the area leans to the same end of the axis as the model's (a symmetric outline
-            # leaves d(theta) a half turn open)
-            if abs(skew) > SKEW_MIN and np.sign(axis_skew(t.mask, t.mean_normal, axis)) != np.sign(skew):
-                axis += np.pi
+            axis = determine_axis(t, part, alpha)
             est = attitude_from_region(t.mean_normal, axis, n_obj, a_obj)
         except InputError:
             continue
@@ -176,11 +197,11 @@ def _determination(model, R_rep, obs, truths, symmetry):
                        min(rotation_angle_deg(x, R @ S) for S in rotations for x in (est, turned))))
     e = np.array([x for x, _ in errors])
     e_half = np.array([y for _, y in errors])
-    target = refs[0]
-    d = np.asarray(target[0].shape)
-    symmetric = bool(abs(target[4]) <= SKEW_MIN
+    target = model.target
+    d = np.asarray(target.shape)
+    symmetric = bool(abs(target.skew) <= SKEW_MIN
                      and np.linalg.norm(np.roll(d, len(d) // 2) - d) <= 0.1 * np.linalg.norm(d))
-    out = {"rules": ["A1", "A4", "A3"], "model_regions": len(refs), "model_skew": target[4],
+    out = {"rules": ["A1", "A4", "A3"], "model_regions": len(refs), "model_skew": target.skew,
            "half_turn_open": symmetric, "observations": int(len(e))}
     if not len(e):
         return {**out, "error_deg_median": None, "error_deg_p90": None, "error_deg_median_up_to_half_turn": None,

@@ -16,7 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from scenes.errors import InputError
-from vision.features import canonical_axis, face_inertia, face_shape, mean_normal, region_description
+from vision.features import (axis_skew, canonical_axis, face_inertia, face_shape, mean_normal, region_description,
+                             shape_coverage)
 
 SHAPE_BINS = 72  # the rotation rule's face shape: 5 deg bins
 from vision.regions import label_regions
@@ -83,6 +84,10 @@ class RegionView:
         Canonical axis (:func:`vision.features.canonical_axis`), radians in the image.
     shape : (72,) float64
         Face shape ``d(theta)`` from the image x axis.
+    coverage : float
+        The fraction of ``shape``'s bins with a boundary point (:func:`vision.features.shape_coverage`).
+    skew : float
+        Skewness of its area along ``axis`` (:func:`vision.features.axis_skew`).
     mask : (H, W) bool
         Its pixels.
     """
@@ -91,6 +96,8 @@ class RegionView:
     mean_normal: np.ndarray
     axis: float
     shape: np.ndarray
+    coverage: float
+    skew: float
     mask: np.ndarray
 
 
@@ -104,18 +111,17 @@ class Observation:
         :func:`vision.features.region_description` of the largest region (the target).
     parts : tuple of RegionView
         The largest regions (at most four), the target first.
+    regions : int
+        Isolated regions of the part, all of them.
     """
 
     features: dict
     parts: tuple
+    regions: int
 
     @property
     def target(self):
         return self.parts[0]
-
-    @property
-    def regions(self):
-        return len(self.parts)
 
 
 def _region_view(labels, label, normals, depth, K):
@@ -124,8 +130,10 @@ def _region_view(labels, label, normals, depth, K):
     pixel = (float(np.median(z)) if z.size else 1.0) / float(K[0, 0])
     n = mean_normal(normals[mask], pixel)
     fi = face_inertia(mask, n, pixel)
-    return RegionView(np.array([np.sqrt(fi.area), fi.elongation]), n, canonical_axis(mask, n, pixel),
-                      face_shape(mask, n, pixel, bins=SHAPE_BINS, reference=0.0), mask)
+    axis = canonical_axis(mask, n, pixel)
+    return RegionView(np.array([np.sqrt(fi.area), fi.elongation]), n, axis,
+                      face_shape(mask, n, pixel, bins=SHAPE_BINS, reference=0.0),
+                      shape_coverage(mask, n, pixel, bins=SHAPE_BINS, reference=0.0), axis_skew(mask, n, axis), mask)
 
 
 def observe(view, egi_directions, *, noise=None, rng=None):
@@ -135,4 +143,5 @@ def observe(view, egi_directions, *, noise=None, rng=None):
     if not regions:
         return None
     features = region_description(labels, regions, regions[0].label, normals, depth, view.K, egi_directions)
-    return Observation(features, tuple(_region_view(labels, r.label, normals, depth, view.K) for r in regions[:4]))
+    return Observation(features, tuple(_region_view(labels, r.label, normals, depth, view.K) for r in regions[:4]),
+                       len(regions))

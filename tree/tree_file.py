@@ -9,8 +9,11 @@ Layout (``schema: "binpick.tree/1"``)::
     groups     [{index, label: [face ids], members: [direction indices], representative, reason,
                  sectional_area_m2, class}]
     attitudes  [{group, direction, R_cam_obj, sectional_area_m2, model_normal, model_axis,
-                 work_model: {rule: vector}, observations, determination: {rules, error_deg_median,
-                 error_deg_p90, half_turns}}]
+                 work_model: {L1..L6: the target's features, region<k>_{inertia, normal, axis,
+                 plane_angle, shape, coverage, skew}: each region of the noise-free observation},
+                 observations, determination: {rules, model_regions, model_skew, half_turn_open,
+                 observations, error_deg_median, error_deg_p90, error_deg_median_up_to_half_turn,
+                 half_turns, half_turn_settled}}]
     root       the classification node tree (tree.rules.Node): {kind, attitudes, rule, component,
                threshold, margin, children, reason}
     stats      {shape_groups, attitudes, classes, twins, depth, rules_adopted, ambiguous}

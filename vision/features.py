@@ -145,10 +145,23 @@ def face_shape(mask, normal, pixel, *, bins=36, reference=None):
     axis (:func:`face_inertia`), or from the image direction ``reference`` (radians) when
     given; bins without a boundary point take their neighbours' mean. The axis has two ends:
     compare with the curve shifted by half its length too."""
-    import cv2
-
     mask = np.asarray(mask)
     fi = face_inertia(mask, normal, pixel)
+    d, _ = _face_shape(mask, normal, pixel, bins, fi, reference)
+    return d
+
+
+def shape_coverage(mask, normal, pixel, *, bins=36, reference=None):
+    """Fraction of :func:`face_shape`'s angular bins that hold a boundary point (the rest are
+    filled from their neighbours): below 1 where the face is not star-shaped about its mass
+    centre (an L-shaped face), and ``d(theta)`` then depends on the view."""
+    _, coverage = _face_shape(mask, normal, pixel, bins, face_inertia(mask, normal, pixel), reference)
+    return coverage
+
+
+def _face_shape(mask, normal, pixel, bins, fi, reference):
+    import cv2
+
     m = mask_moments(mask)
     inner = cv2.erode(mask.astype(np.uint8), np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=0)
     v, u = np.nonzero(mask & ~inner.astype(bool))
@@ -163,8 +176,9 @@ def face_shape(mask, normal, pixel, *, bins=36, reference=None):
     k = np.minimum((theta / (2 * np.pi) * bins).astype(int), bins - 1)
     d = np.full(bins, np.nan)
     np.fmax.at(d, k, r)
+    coverage = float(np.isfinite(d).mean())
     if np.isnan(d).all():
-        return np.zeros(bins)
+        return np.zeros(bins), 0.0
     for _ in range(bins):
         gap = np.isnan(d)
         if not gap.any():
@@ -173,7 +187,7 @@ def face_shape(mask, normal, pixel, *, bins=36, reference=None):
         count = np.isfinite(near).sum(axis=0)
         fill = np.where(count > 0, np.nansum(near, axis=0) / np.maximum(count, 1), np.nan)
         d[gap] = fill[gap]
-    return d
+    return d, coverage
 
 
 def plane_angle(image_angle, normal, reference=0.0):
