@@ -20,6 +20,7 @@ import numpy as np
 
 from scenes.errors import InputError
 from tree.dome import viewer_frame
+from vision.attitude import roll
 
 
 @dataclass(frozen=True)
@@ -235,8 +236,7 @@ def apparent_shapes(part, sensor, directions, *, viewer=None, rolls_deg=ROLLS_DE
     d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
     viewer = viewer or Viewer(part, sensor)
     rolls = [np.radians(r) for r in rolls_deg]
-    Rs = [np.array([[np.cos(a), np.sin(a), 0.0], [-np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]]) @ viewer_frame(x)
-          for x in d for a in rolls]
+    Rs = [roll(a) @ viewer_frame(x) for x in d for a in rolls]
     shapes = [viewer.apparent_shape(v) for v in viewer.views(Rs)]
     out = []
     for i, x in enumerate(d):

@@ -42,18 +42,13 @@ from tree.groups import shape_groups, symmetric_twins
 from tree.observe import Noise, observe
 from tree.rules import build_classification
 from tree.tree_file import Attitude, Tree
-from vision.attitude import attitude_from_region, lift_axis, rotation_angle_deg, shape_rotation
+from vision.attitude import attitude_from_region, lift_axis, roll, rotation_angle_deg, shape_rotation
 from vision.features import axis_skew, image_angle, plane_angle
 
 log = logging.getLogger(__name__)
 
-COMPILER_VERSION = 9  # bump when a change to the compiler changes its trees
+COMPILER_VERSION = 10  # bump when a change to the compiler changes its trees
 SKEW_MIN = 0.1  # a work model's skewness below this says nothing about the axis's ends
-
-
-def _roll(angle):
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def compile_tree(part, sensor, *, samples=24, seed=0, noise=Noise(), min_margin=0.05, range_subdivisions=1,
@@ -93,7 +88,7 @@ def compile_tree(part, sensor, *, samples=24, seed=0, noise=Noise(), min_margin=
             continue
         obs, truths = [], []
         rngs = [np.random.default_rng([seed, g.index, i]) for i in range(samples)]
-        Rs = [_roll(rng.uniform(0, 2 * np.pi)) @ viewer_frame(rng_dirs[i % len(rng_dirs)]) for i, rng in enumerate(rngs)]
+        Rs = [roll(rng.uniform(0, 2 * np.pi)) @ viewer_frame(rng_dirs[i % len(rng_dirs)]) for i, rng in enumerate(rngs)]
         for R, rng, view in zip(Rs, rngs, viewer.views(Rs)):
             o = observe(view, dome.centres, noise=noise, rng=rng)
             if o is not None:

@@ -19,7 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from scenes.errors import InputError
-from vision.features import mask_moments
+from vision.attitude import roll
+from vision.features import axis_skew, mask_moments
+
+IMAGE_PLANE = (0.0, 0.0, -1.0)  # a normal facing the camera: skew measured in the image itself
 
 
 @dataclass(frozen=True, eq=False)
@@ -138,15 +141,11 @@ def representative_rotation(viewer, direction, *, max_elongation=0.9, iterations
         if m.elongation > max_elongation:
             return R
         angle = m.major_axis
-        v, u = np.nonzero(view.detectable)
-        along = (u - m.centroid[0]) * np.cos(angle) + (v - m.centroid[1]) * np.sin(angle)
-        if np.mean(along**3) < 0:  # the half turn: pixels skewed towards +x
+        if axis_skew(view.detectable, IMAGE_PLANE, angle) < 0:  # the half turn: pixels skewed towards +x
             angle += np.pi
         if abs(np.degrees(angle)) < tolerance_deg:
             return R
-        c, s = np.cos(angle), np.sin(angle)
-        # rotate the camera about its z by the axis angle: the axis then lies along the new x
-        R = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) @ R
+        R = roll(angle) @ R  # the camera turned about its z: the axis then lies along the new x
     return R
 
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from scenes.errors import InputError
 from vision.features import (axis_skew, canonical_axis, face_inertia, face_shape, mean_normal, region_description,
-                             shape_coverage)
+                             region_pixel, shape_coverage)
 
 SHAPE_BINS = 72  # the rotation rule's face shape: 5 deg bins
 from vision.regions import label_regions
@@ -126,8 +126,7 @@ class Observation:
 
 def _region_view(labels, label, normals, depth, K):
     mask = labels == label
-    z = depth[mask & np.isfinite(depth)]
-    pixel = (float(np.median(z)) if z.size else 1.0) / float(K[0, 0])
+    pixel = region_pixel(mask, depth, K)
     n = mean_normal(normals[mask], pixel)
     fi = face_inertia(mask, n, pixel)
     axis = canonical_axis(mask, n, pixel)

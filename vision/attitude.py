@@ -14,6 +14,13 @@ import numpy as np
 from scenes.errors import InputError
 
 
+def roll(angle):
+    """``(3, 3) float64``: the camera turned about its z axis by ``angle`` (radians), as a
+    rotation of camera frames: its new x axis is the image direction ``angle``."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
 def lift_axis(axis, normal):
     """``(3,) float64``: the unit direction in the plane of unit ``normal`` (camera frame) whose
     image is the direction ``axis`` (radians, ``atan2(dv, du)``), under orthographic view."""

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from scenes.errors import InputError
+from vision.attitude import roll
 
 
 @dataclass(frozen=True)
@@ -309,16 +310,17 @@ def canonical_axis(mask, normal, pixel):
     fi = face_inertia(mask, normal, pixel)
     if fi.elongation > 0.9:
         return float(fi.major_axis)
-    m = mask_moments(mask)
-    v, u = np.nonzero(mask)
-    A = deskew(normal)
-    p = np.stack([u - m.centroid[0], v - m.centroid[1]], axis=1) @ A.T
-    axis = A @ np.array([np.cos(fi.major_axis), np.sin(fi.major_axis)])
-    along = p @ (axis / np.linalg.norm(axis))
     angle = fi.major_axis
-    if np.mean(along**3) < 0:
+    if axis_skew(mask, normal, angle) < 0:
         angle += np.pi
     return float(angle)
+
+
+def region_pixel(mask, depth, K):
+    """Metres per pixel on a region (``mask`` (H, W) bool): its median z-depth over the focal
+    length of ``K``, or ``1 / f`` where it has no depth."""
+    z = np.asarray(depth, dtype=np.float64)[np.asarray(mask) & np.isfinite(depth)]
+    return (float(np.median(z)) if z.size else 1.0) / float(np.asarray(K)[0, 0])
 
 
 def mean_normal(normals, pixel=1.0):
@@ -368,16 +370,11 @@ def region_description(labels, regions, target, normals, depth, K, egi_direction
     if not mask.any():
         raise InputError(f"target: region {target} is not in the labels")
     n = np.asarray(normals, dtype=np.float64)
-    z = np.asarray(depth, dtype=np.float64)
-    zt = z[mask & np.isfinite(z)]
-    f = float(np.asarray(K)[0, 0])
-    pixel = (float(np.median(zt)) if zt.size else 1.0) / f
+    pixel = region_pixel(mask, depth, K)
     mean = mean_normal(n[mask], pixel)
     fi = face_inertia(mask, mean, pixel)
     angle = canonical_axis(mask, mean, pixel)
-    c, s = np.cos(angle), np.sin(angle)
-    turn = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # camera -> axis frame
-    nr = n[mask] @ turn.T
+    nr = n[mask] @ roll(angle).T  # camera -> axis frame
     h = egi(nr, needle_areas(n[mask], pixel), egi_directions)
     d = face_shape(mask, mean, pixel, bins=bins)
     if abs(np.angle(np.exp(1j * (angle - fi.major_axis)))) > np.pi / 2:  # exactly 0 or pi apart
