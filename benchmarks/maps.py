@@ -14,7 +14,6 @@ because how much of the pile all three lights reach decides what the binary map 
 """
 
 import argparse
-import json
 import logging
 import sys
 import time
@@ -25,11 +24,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from scenes.files import atomic_write_text  # noqa: E402
 from scenes.library import load_part  # noqa: E402
 from scenes.recipe import BinSpec, PartCount, RigSpec, SceneRecipe  # noqa: E402
 
-from benchmarks.machine import machine  # noqa: E402
+from benchmarks.machine import machine, write_results  # noqa: E402
 
 PART = "holed_block"
 TARGETS = {
@@ -174,11 +172,7 @@ def main(argv=None):
     rows = run(args.scenes, args.count, args.quality, args.configs)
     res = {"machine": machine("opencv-python-headless", "mitsuba"), "part": PART, "scenes": args.scenes,
            "count": args.count, "quality": args.quality, "configs": args.configs, "targets": TARGETS, "rows": rows}
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "maps.json", json.dumps(res, indent=2) + "\n")
-    atomic_write_text(out / "maps.md", report(res))
-    print(report(res))
+    write_results(args.out, "maps", res, report)
 
 
 if __name__ == "__main__":

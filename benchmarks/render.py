@@ -43,7 +43,7 @@ from scenes.library import load_part  # noqa: E402
 from scenes.recipe import PartCount, SceneRecipe  # noqa: E402
 from sim.rig import Quality, quality  # noqa: E402
 
-from benchmarks.machine import machine  # noqa: E402
+from benchmarks.machine import machine, write_results  # noqa: E402
 
 PART = "holed_block"
 TARGETS = {"default": "<= 20 s per 30-part scene, median noise <= 1%", "preview": "<= 2 s per scene"}
@@ -203,10 +203,7 @@ def main(argv=None):
                "targets": TARGETS, "scenes": rows, "noise_default_30": noise, "noise_preview_30": preview_noise,
                "noise_fast_30": fast_noise,
                "sampler_sweep": sweep, "cycles": cycles}
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "render.json", json.dumps(results, indent=2) + "\n")
-    atomic_write_text(out / "render.md", report(results))
-    print(report(results))
+    write_results(out, "render", results, report)
 
 
 def report(res):

@@ -12,7 +12,6 @@ groups on the dome) and 1f (representative attitudes).
 """
 
 import argparse
-import json
 import logging
 import sys
 import time
@@ -22,11 +21,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from scenes.files import atomic_write_bytes, atomic_write_text  # noqa: E402
+from scenes.files import atomic_write_bytes  # noqa: E402
 from scenes.library import builtin_names, load_part  # noqa: E402
 from scenes.recipe import RigSpec  # noqa: E402
 
-from benchmarks.machine import machine  # noqa: E402
+from benchmarks.machine import machine, write_results  # noqa: E402
 
 
 def run(names, figures):
@@ -121,11 +120,7 @@ def main(argv=None):
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     rows = run(args.parts, args.figures)
     res = {"machine": machine("mitsuba"), "rows": rows}
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "tree.json", json.dumps(res, indent=2) + "\n")
-    atomic_write_text(out / "tree.md", report(res))
-    print(report(res))
+    write_results(args.out, "tree", res, report)
 
 
 if __name__ == "__main__":
