@@ -47,7 +47,7 @@ from vision.features import axis_skew, image_angle, plane_angle
 
 log = logging.getLogger(__name__)
 
-COMPILER_VERSION = 10  # bump when a change to the compiler changes its trees
+COMPILER_VERSION = 11  # bump when a change to the compiler changes its trees
 SKEW_MIN = 0.1  # a work model's skewness below this says nothing about the axis's ends
 
 

@@ -130,13 +130,17 @@ def representative_rotation(viewer, direction, *, max_elongation=0.9, iterations
 
     The lights turn with the viewer, so the detectable region changes with the rotation about
     the view; the rotation is refined until the region seen at it has its axis on x (within
-    ``tolerance_deg``, at most ``iterations`` renders).
+    ``tolerance_deg``, at most ``iterations`` renders). A turn that would lose more than half
+    the detectable pixels of the first view is not taken: the last rotation that kept them is.
     """
-    R = viewer.view(direction).R_cam_obj
+    R = previous = viewer.view(direction).R_cam_obj
+    start = None
     for _ in range(iterations):
         view = viewer.view(direction, R_cam_obj=R)
-        if view.detectable.sum() < 3:
-            return R
+        area = int(view.detectable.sum())
+        start = area if start is None else start
+        if area < max(3, start / 2):
+            return previous
         m = mask_moments(view.detectable)
         if m.elongation > max_elongation:
             return R
@@ -145,8 +149,9 @@ def representative_rotation(viewer, direction, *, max_elongation=0.9, iterations
             angle += np.pi
         if abs(np.degrees(angle)) < tolerance_deg:
             return R
-        R = roll(angle) @ R  # the camera turned about its z: the axis then lies along the new x
-    return R
+        previous, R = R, roll(angle) @ R  # the camera turned about its z: the axis then along the new x
+    last = int(viewer.view(direction, R_cam_obj=R).detectable.sum())
+    return R if last >= max(3, start / 2) else previous
 
 
 def symmetric_twins(groups, dome, symmetry):
