@@ -63,6 +63,9 @@ def run(names, figures):
                 and d["error_deg_median_up_to_half_turn"] <= 5.0),
             "attitudes_within_5_deg": sum(1 for d in det if d["error_deg_median"] is not None
                                           and d["error_deg_median"] <= 5.0),
+            "a6": {str(a.group + 1): a.determination["A6"] for a in tree.attitudes},
+            "l5": [{"kind": n.kind, "attitudes": [a + 1 for a in n.attitudes], "reason": n.reason}
+                   for n in tree.root.nodes() if n.kind in ("compare", "ambiguous")],
         })
         logging.info("%s: %s", name, rows[-1])
         if figures:
@@ -74,7 +77,7 @@ def run(names, figures):
             for suffix, picture in (("fig1c-apparent-shapes", apparent_shapes_sheet(views, groups)),
                                     ("fig1d-shape-groups", dome_sheet(dome, groups)),
                                     ("fig1f-representatives", representatives_sheet(viewer, groups)),
-                                    ("fig2-tree", tree_sheet(tree.root))):
+                                    ("fig2-tree", tree_sheet(tree.root, attitudes=tree.attitudes))):
                 atomic_write_bytes(out / f"{name}-{suffix}.png", encode_png(picture))
     return rows
 
@@ -87,9 +90,9 @@ def report(res):
              "at 0.85 m; 60 dome directions, attitude ranges on the 240-direction dome, 24 noisy observations per "
              "attitude; compile time from the part loaded to the tree built (no cache).", "",
              "| part | symmetry | CAD faces | shape groups | attitudes | groups without one | classes (twins by "
-             "symmetry) | depth | splits | rules adopted | not separable | attitudes with error <= 5 deg (A1+A4+A3, "
-             "median per attitude); up to a half turn | compile s |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "symmetry) | depth | splits | rules adopted | not separable | attitudes with error <= 5 deg (the rules "
+             "adopted, median per attitude); up to a half turn | A6 adopted | compile s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
         why = "; ".join(f"S{k}: {v}" for k, v in r["without"].items()) or "-"
         amb = "; ".join(" ".join(f"S{a + 1}" for a in g) for g in r["ambiguous"]) or "-"
@@ -97,16 +100,38 @@ def report(res):
         lines.append(f"| {r['part']} | {r['symmetry']} | {r['faces']} | {r['groups']} | {r['attitudes']} | {why} | "
                      f"{r['classes']}{f' ({twins})' if twins else ''} | {r['depth']} | "
                      f"{r['splits']} | {', '.join(r['rules']) or '-'} | {amb} | {r['attitudes_within_5_deg']} of "
-                     f"{r['attitudes']}; {r['attitudes_within_5_deg_up_to_half_turn']} | {r['seconds']:.1f} |")
-    lines += ["", "Attitudes whose region is symmetric about its centre, so that it gives the rotation "
-              "only up to a half turn (the edge rules would settle it): " + "; ".join(
+                     f"{r['attitudes']}; {r['attitudes_within_5_deg_up_to_half_turn']} | "
+                     f"{' '.join(f'S{k}' for k, v in r['a6'].items() if v['adopted']) or '-'} | {r['seconds']:.1f} |")
+    lines += ["", "Attitudes whose region is symmetric about its centre, so that the region alone gives the "
+              "rotation only up to a half turn: " + "; ".join(
                   f"{r['part']}: " + (" ".join(f"S{a}" for a in r["half_turn_open"]) or "none") for r in res["rows"]) + ".",
-              "", "Median A1+A4+A3 attitude error per attitude, degrees (a value near 180 is a half turn "
-              "about the face's normal that the region did not settle), and in brackets up to that half turn:", ""]
+              "", "Median attitude error per attitude with the rules adopted (A1+A4+A3, and A6 where adopted), "
+              "degrees (a value near 180 is a half turn about the face's normal that the rules did not settle), "
+              "and in brackets up to that half turn:", ""]
     for r in res["rows"]:
         up = r["attitude_error_up_to_half_turn_deg"]
         lines.append(f"- {r['part']}: " + ", ".join(
             (f"S{k} {v:.1f} ({up[k]:.1f})" if v is not None else f"S{k} -") for k, v in r["attitude_error_deg"].items()))
+    lines += ["", "The edge rule A6, per attitude where it could search (enough half-turn edges): share of the "
+              "observations it got right (within 5 deg of the best candidate, over the observations where a "
+              "candidate was within 5 deg of the truth) on the fitting half / the checking half, against "
+              "A1+A4+A3 alone, and its margin (median support of the right candidate less the best rival); "
+              "adopted where it beats A1+A4+A3 on the fitting half, does no worse on the checking half, and its median "
+              "error is no larger on either:", ""]
+    for r in res["rows"]:
+        def pct(x):
+            return "-" if x is None else f"{x:.0%}"
+
+        cells = [f"S{k} {pct(v['rate_fit'])}/{pct(v['rate_check'])} vs {pct(v['a3_rate_fit'])}/"
+                 f"{pct(v['a3_rate_check'])}, {v['margin']:+.2f}{' adopted' if v['adopted'] else ''}"
+                 for k, v in r["a6"].items() if v.get("margin") is not None]
+        lines.append(f"- {r['part']}: " + ("; ".join(cells) or "nowhere"))
+    lines += ["", "The edge rule L5 on each set of attitudes no threshold separates (adopted as a compare node "
+              "when the edges pick the right attitude in at least 80% of both halves of the observations):", ""]
+    for r in res["rows"]:
+        lines.append(f"- {r['part']}: " + ("; ".join(
+            f"{' '.join(f'S{a}' for a in n['attitudes'])}: {'adopted' if n['kind'] == 'compare' else 'not adopted'}"
+            f" ({n['reason'].split('; ')[-1]})" for n in r.get("l5", [])) or "no such set"))
     lines += ["", "Target (issue 5): compile time <= 60 s per part."]
     return "\n".join(lines) + "\n"
 

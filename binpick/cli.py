@@ -342,7 +342,7 @@ def cmd_compile(args):
         views = [viewer.view(d) for d in dome.centres]
         groups = shape_groups(part, apparent_shapes(part, sensor, dome.centres, viewer=viewer), viewer)
         pictures = (apparent_shapes_sheet(views, groups), dome_sheet(dome, groups),
-                    representatives_sheet(viewer, groups), tree_sheet(tree.root))
+                    representatives_sheet(viewer, groups), tree_sheet(tree.root, attitudes=tree.attitudes))
         with staged_output_dir(args.figures, owned=FIGURE_FILES) as stage:
             for name, picture in zip(FIGURE_FILES, pictures):
                 atomic_write_bytes(stage / name, encode_png(picture))
@@ -352,6 +352,8 @@ def cmd_compile(args):
           f"{st['shape_groups']} shape groups, {st['attitudes']} representative attitudes in {st['classes']} "
           f"classes, depth {st['depth']}, "
           f"rules {', '.join(st['rules_adopted']) or 'none'}")
+    a6 = [f"S{a.group + 1}" for a in tree.attitudes if a.determination.get("A6", {}).get("adopted")]
+    print(f"  edge rule A6 adopted for {' '.join(a6) if a6 else 'no attitude'}")
     for group in st["ambiguous"]:
         print(f"  not separable: {' '.join(f'S{a + 1}' for a in group)} (beyond the scope of the method)")
     print(f"wrote {out}" + (f" and {args.figures}/ ({', '.join(FIGURE_FILES)})" if args.figures else ""))

@@ -9,8 +9,9 @@ Steps (the paper's "Deriving the interpretation tree"):
    shape has the group's label, with its 60-dome members;
 3. observations: ``samples`` noisy synthetic maps per attitude (half to set the rules'
    thresholds, half to check them), from directions of its range
-   in turn, each at a random rotation about the view (the lights turn with the viewer, so the
-   rotation changes what is lit) and with the bench's noise (:mod:`tree.observe`); the work
+   in turn, each tilted at random by up to ``JITTER_DEG`` and at a random rotation about the
+   view (the lights turn with the viewer, so the rotation changes what is lit), with the
+   bench's noise (:mod:`tree.observe`); the work
    model is the noise-free observation at the representative attitude;
 4. the classification part, by measured rule adoption (:mod:`tree.rules`), over classes of
    attitudes: attitudes the part's symmetries map onto each other look the same and are one
@@ -21,9 +22,17 @@ Steps (the paper's "Deriving the interpretation tree"):
    to the part's symmetries, also up to a half turn about the face's normal. The end of the axis is
    chosen by the area's skew along it (A3); a work model whose region is symmetric about its
    centre (skew and half-turned ``d(theta)`` alike) is marked ``half_turn_open``: from that
-   region alone the rotation is known up to a half turn, which the edge rules (A6, A7, not
-   built yet) would settle. ``half_turn_settled`` says whether at most a quarter of the
-   observations came out a half turn off.
+   region alone the rotation is known up to a half turn;
+6. the edge rule A6 (:mod:`vision.edge_distribution`): the work model's edges around each of
+   its regions that a half turn does not map onto edges of their own, searched for on each
+   observation's edge map under both ends of the axis, for each work-model region whose face
+   inertia is within ``REGION_SLACK`` of the nearest (two faces that look alike are told apart
+   by what lies around them). It is adopted for an attitude when, on the first half of the
+   observations, it comes out right more often than A1 + A4 + A3 alone; the second half checks
+   it. Its margin is the median over the observations of the support of the right candidate
+   less the best of the others.
+   ``half_turn_settled`` says whether at most a quarter of the observations came out a half
+   turn off, with the rules adopted.
 
 Random numbers come from ``numpy.random.default_rng([seed, attitude, sample])``: the same part,
 sensor and settings give the same tree, byte for byte.
@@ -35,20 +44,22 @@ import time
 import numpy as np
 
 from scenes.errors import InputError
-from scenes.transforms import axis_angle_matrix
 from tree.apparent import Viewer, apparent_shapes
 from tree.dome import dodecahedral_dome, viewer_frame
 from tree.groups import shape_groups, symmetric_twins
 from tree.observe import Noise, observe
 from tree.rules import build_classification
 from tree.tree_file import Attitude, Tree
-from vision.attitude import attitude_from_region, lift_axis, roll, rotation_angle_deg, shape_rotation
-from vision.features import axis_skew, image_angle, plane_angle
+from vision.attitude import lift_axis, roll
+from tree.edge_models import edge_models
+from tree.edge_rules import adopt_l5, determination_rules
+from vision.interpretation import WorkRegion
+from vision.features import plane_angle
 
 log = logging.getLogger(__name__)
 
-COMPILER_VERSION = 11  # bump when a change to the compiler changes its trees
-SKEW_MIN = 0.1  # a work model's skewness below this says nothing about the axis's ends
+COMPILER_VERSION = 13  # bump when a change to the compiler changes its trees
+JITTER_DEG = 6.0  # observations: up to this far from a direction of the range (half the 240-dome spacing)
 
 
 def compile_tree(part, sensor, *, samples=24, seed=0, noise=Noise(), min_margin=0.05, range_subdivisions=1,
@@ -74,7 +85,7 @@ def compile_tree(part, sensor, *, samples=24, seed=0, noise=Noise(), min_margin=
     say(f"the attitudes' ranges on the {len(fine.centres)}-direction dome")
     fine_labels = ([s.label for s in shapes] if range_subdivisions == 0 else
                    [s.label for s in apparent_shapes(part, sensor, fine.centres, viewer=viewer)])
-    samples_by, models, counts, determination = {}, {}, {}, {}
+    samples_by, models, counts, determination, observed = {}, {}, {}, {}, {}
     for g in reps:
         say(f"observations of S{g.index + 1}")
         rng_dirs = [dome.centres[m] for m in g.members]
@@ -83,23 +94,28 @@ def compile_tree(part, sensor, *, samples=24, seed=0, noise=Noise(), min_margin=
         order = np.random.default_rng([seed, g.index]).permutation(len(rng_dirs))  # draw from the whole range
         rng_dirs = [rng_dirs[k] for k in order]
         rep_view = viewer.view(-g.R_cam_obj[2], R_cam_obj=g.R_cam_obj)
-        model = observe(rep_view, dome.centres)
+        model = observe(rep_view, dome.centres, sensor=sensor)
         if model is None:
             continue
         obs, truths = [], []
         rngs = [np.random.default_rng([seed, g.index, i]) for i in range(samples)]
-        Rs = [roll(rng.uniform(0, 2 * np.pi)) @ viewer_frame(rng_dirs[i % len(rng_dirs)]) for i, rng in enumerate(rngs)]
+        Rs = [roll(rng.uniform(0, 2 * np.pi)) @ viewer_frame(_jittered(rng_dirs[i % len(rng_dirs)], rng))
+              for i, rng in enumerate(rngs)]
         for R, rng, view in zip(Rs, rngs, viewer.views(Rs)):
-            o = observe(view, dome.centres, noise=noise, rng=rng)
+            o = observe(view, dome.centres, noise=noise, rng=rng, sensor=sensor)
             if o is not None:
                 obs.append(o)
                 truths.append(R)
         if not obs:
             continue
         samples_by[g.index] = [o.features for o in obs]
-        models[g.index] = (model, rep_view.R_cam_obj)
         counts[g.index] = len(obs)
-        determination[g.index] = _determination(model, rep_view.R_cam_obj, obs, truths, part.symmetry)
+        edges = edge_models(viewer, model, rep_view, _distinct([-rep_view.R_cam_obj[2]] + rng_dirs))
+        work = work_model(model, rep_view.R_cam_obj, edges)
+        models[g.index] = (model, rep_view.R_cam_obj, work)
+        observed[g.index] = (obs, truths)
+        determination[g.index] = determination_rules(WorkRegion.all_of(work), model.target, obs, truths,
+                                                      part.symmetry)
     if not samples_by:
         raise InputError(f"part {part.name!r}: no representative attitude left a region to observe; expected "
                          "a part the sensor can see")
@@ -110,29 +126,25 @@ def compile_tree(part, sensor, *, samples=24, seed=0, noise=Noise(), min_margin=
     for a, obs in samples_by.items():
         classes.setdefault(class_of[a], []).extend(obs)
     root = build_classification(classes, min_margin=min_margin)
+    say("edge rule L5 for the attitudes no threshold separates")
+    root = adopt_l5(root, classes, {c: [a for a in samples_by if class_of[a] == c] for c in classes},
+                    {a: WorkRegion.all_of(models[a][2]) for a in samples_by}, observed, min_margin=min_margin)
     attitudes = []
     for g in reps:
         if g.index not in samples_by:
             continue
-        model, R = models[g.index]
+        model, R, work = models[g.index]
         t = model.target
-        regions = {}
-        for k, p in enumerate(model.parts):  # what the direction and rotation rules need of each region
-            regions.update({f"region{k}_inertia": p.inertia, f"region{k}_normal": R.T @ p.mean_normal,
-                            f"region{k}_axis": R.T @ lift_axis(p.axis, p.mean_normal),
-                            f"region{k}_plane_angle": np.array([plane_angle(p.axis, p.mean_normal)]),
-                            f"region{k}_shape": p.shape, f"region{k}_coverage": np.array([p.coverage]),
-                            f"region{k}_skew": np.array([p.skew])})
         attitudes.append(Attitude(g.index, np.asarray(-R[2]), np.asarray(R), g.sectional_area,
-                                  R.T @ t.mean_normal, R.T @ lift_axis(t.axis, t.mean_normal),
-                                  {**model.features, **regions}, counts[g.index], determination[g.index]))
+                                  R.T @ t.mean_normal, R.T @ lift_axis(t.axis, t.mean_normal), work,
+                                  counts[g.index], determination[g.index]))
     group_rows = [{"index": g.index, "label": np.flatnonzero(g.label).tolist(), "members": g.members.tolist(),
                    "representative": g.representative if g.index in samples_by else None,
                    "reason": g.reason or ("" if g.index in samples_by else
                                           "no region left to observe at its attitude (noise-free or noisy)"),
                    "sectional_area_m2": g.sectional_area, "class": class_of.get(g.index)}
                   for g in groups]
-    adopted = sorted({n.rule for n in root.nodes() if n.kind == "split"})
+    adopted = sorted({n.rule for n in root.nodes() if n.kind in ("split", "compare")})
     stats = {"shape_groups": len(groups), "attitudes": len(attitudes), "depth": root.depth(),
              "rules_adopted": adopted, "ambiguous": [list(n.attitudes) for n in root.nodes() if n.kind == "ambiguous"],
              "classes": len(classes),
@@ -145,66 +157,43 @@ def compile_tree(part, sensor, *, samples=24, seed=0, noise=Noise(), min_margin=
                 tuple(group_rows), tuple(attitudes), root, stats)
 
 
-def determine_axis(observed, model, alpha):
-    """Radians in the image: where the work model region ``model``'s axis (at ``alpha`` from its
-    image x, in its face plane) lies in the ``observed`` region (both
-    :class:`tree.observe.RegionView`).
-
-    A4: the circular shift that turns the model's ``d(theta)`` onto the observed one, when both
-    curves hold a boundary point in at least 90% of their bins; otherwise (a face not
-    star-shaped about its mass centre, whose filled-in bins differ between views) the observed
-    canonical axis. A3: the end of the axis where the area leans the same way as the model's,
-    when both skews are clear of ``SKEW_MIN`` (a symmetric outline leaves the shift a half turn
-    open).
-    """
-    if observed.coverage >= 0.9 and model.coverage >= 0.9:
-        axis = image_angle(alpha + shape_rotation(observed.shape, model.shape), observed.mean_normal)
-    else:
-        axis = observed.axis
-    if abs(model.skew) > SKEW_MIN:
-        skew = axis_skew(observed.mask, observed.mean_normal, axis)
-        if abs(skew) > SKEW_MIN and np.sign(skew) != np.sign(model.skew):
-            axis += np.pi
-    return float(axis)
+def _jittered(direction, rng, *, degrees=JITTER_DEG):
+    """``direction`` tilted by up to ``degrees`` (uniform over that disc of directions), so that
+    observations do not sit exactly on the directions the work models were made from."""
+    d = np.asarray(direction, dtype=np.float64)
+    R = viewer_frame(d)
+    r = np.radians(degrees) * np.sqrt(rng.uniform())
+    phi = rng.uniform(0, 2 * np.pi)
+    out = np.cos(r) * d + np.sin(r) * (np.cos(phi) * R[0] + np.sin(phi) * R[1])
+    return out / np.linalg.norm(out)
 
 
-def _determination(model, R_rep, obs, truths, symmetry):
-    """The A1 + A4 + A3 attitude error over the observations, degrees, up to the part's
-    symmetries (and up to a half turn about the target face's normal: the ambiguity a region
-    symmetric about its centre leaves)."""
-    rotations = symmetry.rotations()
-    # the work model's regions: each one's directions in the object frame, its axis in its plane
-    refs = [(part, R_rep.T @ part.mean_normal, R_rep.T @ lift_axis(part.axis, part.mean_normal),
-             plane_angle(part.axis, part.mean_normal)) for part in model.parts]
-    errors = []
-    for o, R in zip(obs, truths):
-        t = o.target
-        # which of the model's regions the target is: the nearest original face inertia
-        part, n_obj, a_obj, alpha = min(refs, key=lambda r: abs(t.inertia[0] - r[0].inertia[0]) / r[0].inertia[0]
-                                        + abs(t.inertia[1] - r[0].inertia[1]))
-        try:
-            axis = determine_axis(t, part, alpha)
-            est = attitude_from_region(t.mean_normal, axis, n_obj, a_obj)
-        except InputError:
-            continue
-        turned = est @ axis_angle_matrix(n_obj, np.pi)  # the same face, half a turn about its normal
-        errors.append((min(rotation_angle_deg(est, R @ S) for S in rotations),
-                       min(rotation_angle_deg(x, R @ S) for S in rotations for x in (est, turned))))
-    e = np.array([x for x, _ in errors])
-    e_half = np.array([y for _, y in errors])
-    target = model.target
-    d = np.asarray(target.shape)
-    symmetric = bool(abs(target.skew) <= SKEW_MIN
-                     and np.linalg.norm(np.roll(d, len(d) // 2) - d) <= 0.1 * np.linalg.norm(d))
-    out = {"rules": ["A1", "A4", "A3"], "model_regions": len(refs), "model_skew": target.skew,
-           "half_turn_open": symmetric, "observations": int(len(e))}
-    if not len(e):
-        return {**out, "error_deg_median": None, "error_deg_p90": None, "error_deg_median_up_to_half_turn": None,
-                "half_turns": 0, "half_turn_settled": False}
-    half_turns = int(np.sum(e > 150.0))
-    return {**out, "error_deg_median": float(np.median(e)), "error_deg_p90": float(np.percentile(e, 90)),
-            "error_deg_median_up_to_half_turn": float(np.median(e_half)), "half_turns": half_turns,
-            "half_turn_settled": half_turns * 4 <= len(e)}
+def _distinct(directions, *, cos=0.9999):
+    """The unit directions of ``directions``, each once, in order."""
+    out = []
+    for d in directions:
+        d = np.asarray(d, dtype=np.float64) / np.linalg.norm(d)
+        if not any(d @ x > cos for x in out):
+            out.append(d)
+    return np.array(out)
+
+
+def work_model(model, R_rep, edges):
+    """``dict`` of str -> array: the work model of a representative attitude, as the tree file
+    stores it: the target's features (L1..L6) and, per region of the noise-free observation
+    ``model`` at R_cam_obj ``R_rep``, what the direction and rotation rules need
+    (:meth:`vision.interpretation.WorkRegion.from_work_model` reads it back), with its edge
+    models ``edges``."""
+    regions = {}
+    for k, p in enumerate(model.parts):
+        regions.update({f"region{k}_inertia": p.inertia, f"region{k}_normal": R_rep.T @ p.mean_normal,
+                        f"region{k}_axis": R_rep.T @ lift_axis(p.axis, p.mean_normal),
+                        f"region{k}_plane_angle": np.array([plane_angle(p.axis, p.mean_normal)]),
+                        f"region{k}_shape": p.shape, f"region{k}_coverage": np.array([p.coverage]),
+                        f"region{k}_skew": np.array([p.skew]),
+                        **dict(zip((f"region{k}_edge_directions", f"region{k}_edge_counts", f"region{k}_edges"),
+                                   edges[k].to_arrays()))})
+    return {**model.features, **regions}
 
 
 def cache_key(part, sensor, *, samples=24, seed=0, noise=Noise(), min_margin=0.05, range_subdivisions=1):
@@ -214,7 +203,10 @@ def cache_key(part, sensor, *, samples=24, seed=0, noise=Noise(), min_margin=0.0
 
     from tree.tree_file import SCHEMA
 
-    blob = json.dumps({"schema": SCHEMA, "compiler": COMPILER_VERSION, "mesh": part.mesh_hash,
+    import cv2  # the edge maps, and so the edge rules, come from OpenCV's blur and Canny
+
+    blob = json.dumps({"schema": SCHEMA, "compiler": COMPILER_VERSION, "opencv": cv2.__version__,
+                       "mesh": part.mesh_hash,
                        "sensor": sensor.to_dict(), "noise": noise.to_dict(), "samples": samples, "seed": seed,
                        "min_margin": min_margin, "range_subdivisions": range_subdivisions}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()

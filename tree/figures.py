@@ -108,9 +108,16 @@ def representatives_sheet(viewer, groups, *, size=160):
     return np.concatenate(tiles, axis=1)
 
 
-def _node_text(node):
+def _node_text(node, determinations):
     if node.kind == "leaf":
-        return [f"S{node.attitudes[0] + 1}"]
+        a = node.attitudes[0]
+        d = determinations.get(a)
+        if d is None:
+            return [f"S{a + 1}"]
+        err = d.get("error_deg_median")
+        return [f"S{a + 1}", " ".join(d["rules"]), f"error {err:.1f} deg" if err is not None else "no observation"]
+    if node.kind == "compare":
+        return ["L5 edge distribution", "best-supported side", f"margin {node.margin:.2f}"]
     if node.kind == "ambiguous":
         return [" ".join(f"S{a + 1}" for a in node.attitudes), "not separable"]
     k, t = node.component, node.threshold
@@ -132,10 +139,12 @@ def _node_text(node):
     return [f"{node.rule} {what}", f"< {value}", f"margin {node.margin:.2f}"]
 
 
-def tree_sheet(root, *, box=(150, 54), gap=(14, 36)):
+def tree_sheet(root, *, attitudes=(), box=(150, 54), gap=(14, 36)):
     """The classification part of the tree as a diagram (Fig. 2): each split with its rule,
-    threshold and margin; leaves are representative attitudes; grey leaves are attitudes no
-    rule separates."""
+    threshold and margin; leaves are representative attitudes, with the direction and rotation
+    rules adopted for each and their measured median error when ``attitudes``
+    (:class:`tree.tree_file.Attitude`) are given; grey leaves are attitudes no rule separates."""
+    determinations = {a.group: a.determination for a in attitudes}
     import cv2
 
     leaves = []
@@ -169,10 +178,12 @@ def tree_sheet(root, *, box=(150, 54), gap=(14, 36)):
             cv2.line(img, (cx, top + bh), (ccx, ctop), (90, 90, 90), 1, cv2.LINE_AA)
     for node in root.nodes():
         cx, top = centre(node)
-        colour = {"split": (225, 235, 250), "leaf": (210, 245, 210), "ambiguous": (215, 215, 215)}[node.kind]
+        colour = {"split": (225, 235, 250), "compare": (250, 230, 210), "leaf": (210, 245, 210),
+                  "ambiguous": (215, 215, 215)}[node.kind]
         cv2.rectangle(img, (cx - bw // 2, top), (cx + bw // 2, top + bh), colour, -1)
         cv2.rectangle(img, (cx - bw // 2, top), (cx + bw // 2, top + bh), (60, 60, 60), 1)
-        for k, line in enumerate(_node_text(node)):
+        for k, line in enumerate(_node_text(node, determinations)):
             cv2.putText(img, line, (cx - bw // 2 + 5, top + 15 + 15 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1,
                         cv2.LINE_AA)
-    return label(img, "interpretation tree: classification (thresholds: below -> left)")
+    return label(img, "interpretation tree: classification (thresholds: below -> left; "
+                      "L5: the side whose edges are found best)")

@@ -9,6 +9,10 @@ regions with :func:`vision.regions.label_regions` and describes the largest one 
 The noise (:class:`Noise`) is modelled on ``benchmarks/results/maps.md`` at the default rig:
 needle error about 2.2 deg median (interreflection bias, correlated over a face, plus
 per-pixel noise) and stereo depth 1.4 mm median.
+
+Given the sensor, an observation holds the edge map too: :func:`synthetic_images` shades the
+view under each light (Lambertian, the view's cast shadows, relative image noise) and
+:func:`vision.edges.edge_map` finds the edges, as it does in a scene's images.
 """
 
 from dataclasses import dataclass
@@ -16,10 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from scenes.errors import InputError
-from vision.features import (axis_skew, canonical_axis, face_inertia, face_shape, mean_normal, region_description,
-                             region_pixel, shape_coverage)
-
-SHAPE_BINS = 72  # the rotation rule's face shape: 5 deg bins
+from vision.edges import edge_map
+from vision.features import region_description
+from vision.interpretation import region_view
 from vision.regions import label_regions
 
 
@@ -35,14 +38,19 @@ class Noise:
         One random tilt per face seen (the interreflection bias), degrees.
     depth_m : float
         Per-pixel depth noise, metres.
+    image : float
+        Per-pixel relative noise of the synthetic images (the renders' Monte Carlo noise is
+        about 0.7% at ``default`` quality).
     """
 
     normal_deg: float = 1.0
     bias_deg: float = 1.5
     depth_m: float = 0.0015
+    image: float = 0.01
 
     def to_dict(self):
-        return {"normal_deg": self.normal_deg, "bias_deg": self.bias_deg, "depth_m": self.depth_m}
+        return {"normal_deg": self.normal_deg, "bias_deg": self.bias_deg, "depth_m": self.depth_m,
+                "image": self.image}
 
 
 def _tilt(normals, e):
@@ -70,35 +78,23 @@ def synthetic_maps(view, noise=None, rng=None):
     return normals.astype(np.float32), solved, depth.astype(np.float32)
 
 
-@dataclass(frozen=True, eq=False)
-class RegionView:
-    """One region of an observation, as the direction and rotation rules use it.
+AMBIENT = 0.03  # light reaching every surface (interreflection), as a fraction of a face lit head-on
 
-    Attributes
-    ----------
-    inertia : (2,) float64
-        ``[sqrt(area) m, elongation]`` of its original face inertia.
-    mean_normal : (3,) float64
-        EGI mass centre, camera frame.
-    axis : float
-        Canonical axis (:func:`vision.features.canonical_axis`), radians in the image.
-    shape : (72,) float64
-        Face shape ``d(theta)`` from the image x axis.
-    coverage : float
-        The fraction of ``shape``'s bins with a boundary point (:func:`vision.features.shape_coverage`).
-    skew : float
-        Skewness of its area along ``axis`` (:func:`vision.features.axis_skew`).
-    mask : (H, W) bool
-        Its pixels.
-    """
 
-    inertia: np.ndarray
-    mean_normal: np.ndarray
-    axis: float
-    shape: np.ndarray
-    coverage: float
-    skew: float
-    mask: np.ndarray
+def synthetic_images(view, light_dirs, *, albedo=0.6, noise=None, rng=None):
+    """``(3, H, W) float32``: linear images of a view, one per light (rows of ``light_dirs``
+    (3, 3), unit, camera frame, towards the light): Lambertian, shadowed where the view is not
+    lit, with a little ambient light on every surface and ``noise.image`` relative noise."""
+    S = np.asarray(light_dirs, dtype=np.float64)
+    n = view.normals.astype(np.float64)
+    seen = view.face >= 0
+    cos = np.clip(np.einsum("hwc,lc->lhw", n, S), 0.0, None)
+    images = albedo * (cos * view.lit + AMBIENT) * seen
+    if noise is not None and noise.image > 0:
+        if rng is None:
+            raise InputError("rng: missing; noisy images need a seeded numpy Generator")
+        images = images * (1.0 + rng.normal(0.0, noise.image, size=images.shape))
+    return np.clip(images, 0.0, None).astype(np.float32)
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,38 +105,52 @@ class Observation:
     ----------
     features : dict of str -> (k,) float64
         :func:`vision.features.region_description` of the largest region (the target).
-    parts : tuple of RegionView
+    parts : tuple of vision.interpretation.RegionView
         The largest regions (at most four), the target first.
     regions : int
         Isolated regions of the part, all of them.
+    edge_pixels : (M, 2) int32 or None
+        ``(u, v)`` of the edge map's pixels (None: observed without the sensor's lights).
+    edge_directions : (M,) float32 or None
+        Their gradient directions (:class:`vision.edges.EdgeMap`), radians.
+    shape : (2,) int
+        ``(H, W)`` of the maps.
     """
 
     features: dict
     parts: tuple
     regions: int
+    edge_pixels: np.ndarray = None
+    edge_directions: np.ndarray = None
+    shape: tuple = (0, 0)
+
+    def edges(self):
+        """``(edges (H, W) bool, direction (H, W) float32)``: the edge map, dense."""
+        if self.edge_pixels is None:
+            raise InputError("observation: made without the sensor's lights, so it has no edge map")
+        e = np.zeros(self.shape, dtype=bool)
+        d = np.zeros(self.shape, dtype=np.float32)
+        e[self.edge_pixels[:, 1], self.edge_pixels[:, 0]] = True
+        d[self.edge_pixels[:, 1], self.edge_pixels[:, 0]] = self.edge_directions
+        return e, d
 
     @property
     def target(self):
         return self.parts[0]
 
 
-def _region_view(labels, label, normals, depth, K):
-    mask = labels == label
-    pixel = region_pixel(mask, depth, K)
-    n = mean_normal(normals[mask], pixel)
-    fi = face_inertia(mask, n, pixel)
-    axis = canonical_axis(mask, n, pixel)
-    return RegionView(np.array([np.sqrt(fi.area), fi.elongation]), n, axis,
-                      face_shape(mask, n, pixel, bins=SHAPE_BINS, reference=0.0),
-                      shape_coverage(mask, n, pixel, bins=SHAPE_BINS, reference=0.0), axis_skew(mask, n, axis), mask)
-
-
-def observe(view, egi_directions, *, noise=None, rng=None):
-    """:class:`Observation` of a view, or None when no region is left to see."""
+def observe(view, egi_directions, *, noise=None, rng=None, sensor=None):
+    """:class:`Observation` of a view, or None when no region is left to see; with the edge
+    map of its :func:`synthetic_images` when ``sensor`` (:class:`tree.apparent.Sensor`) is given."""
     normals, solved, depth = synthetic_maps(view, noise, rng)
     labels, regions = label_regions(solved, normals, depth=depth, K=view.K)
     if not regions:
         return None
     features = region_description(labels, regions, regions[0].label, normals, depth, view.K, egi_directions)
-    return Observation(features, tuple(_region_view(labels, r.label, normals, depth, view.K) for r in regions[:4]),
-                       len(regions))
+    parts = tuple(region_view(labels, r.label, normals, depth, view.K) for r in regions[:4])
+    if sensor is None:
+        return Observation(features, parts, len(regions), shape=solved.shape)
+    em = edge_map(synthetic_images(view, sensor.light_dirs, albedo=sensor.albedo, noise=noise, rng=rng))
+    v, u = np.nonzero(em.edges)
+    return Observation(features, parts, len(regions), np.stack([u, v], axis=1).astype(np.int32),
+                       em.direction[v, u], solved.shape)

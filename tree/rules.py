@@ -1,8 +1,9 @@
 """Rule adoption, measured: the classification part of the interpretation tree.
 
 The paper leaves to a person whether a rule (L1 face inertia, L2 face shape, L3 EGI, L4 surface
-characteristics, L6 region distribution; L5 and L7 need the edge work models, not built yet)
-can split a set of representative attitudes. Here it is decided from the noisy synthetic
+characteristics, L6 region distribution) can split a set of representative attitudes. (L5,
+the edge distribution, is tried on the sets these leave ambiguous: :mod:`tree.edge_rules`.)
+Here it is decided from the noisy synthetic
 observations of every attitude (:mod:`tree.observe`), each observation at its own direction
 within the attitude's range, rotation about the view, and noise.
 
@@ -38,7 +39,10 @@ class Node:
     ----------
     kind : str
         ``split`` (a threshold on one feature component sends an observation to one of two
-        children), ``leaf`` (one attitude) or ``ambiguous`` (attitudes no rule separates).
+        children), ``compare`` (rule L5: the children, one leaf per attitude, are compared by
+        their edges, :func:`vision.interpretation.attitude_scores`; set by
+        :func:`tree.edge_rules.adopt_l5`), ``leaf`` (one attitude) or ``ambiguous``
+        (attitudes no rule separates).
     attitudes : tuple of int
         The representative attitudes (shape group indices) still possible here.
     rule : str
@@ -48,12 +52,12 @@ class Node:
     threshold : float
         Below it: the first child; at or above: the second.
     margin : float
-        A split's margin (module docstring); for an ambiguous leaf the best margin any split
-        reached.
+        A split's margin (module docstring); a compare node's median edge support of the right
+        attitude less the best other's; for an ambiguous leaf the best margin any split reached.
     children : tuple of Node
         A split's two children.
     reason : str
-        Why a leaf is ambiguous.
+        Why a leaf is ambiguous; what a compare node measured.
     """
 
     kind: str
@@ -90,7 +94,7 @@ def _gap(lo, hi):
     return float((bottom - top) / span), float((top + bottom) / 2)
 
 
-def _best_split(attitudes, samples, rules):
+def best_split(attitudes, samples, rules):
     """``(margin, rule, component, threshold, lower, upper)`` of the best split, or None.
 
     The observations alternate between a fitting half (the order of the candidates and the
@@ -153,7 +157,7 @@ def build_classification(samples, *, rules=tuple(RULE_NAMES), min_margin=0.05):
 def _build(attitudes, samples, rules, min_margin):
     if len(attitudes) == 1:
         return Node("leaf", attitudes)
-    split = _best_split(attitudes, samples, rules)
+    split = best_split(attitudes, samples, rules)
     if split is None or split[0] < min_margin:
         names = ", ".join(f"S{a + 1}" for a in attitudes)
         found = "no feature varies between them" if split is None else \

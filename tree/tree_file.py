@@ -10,10 +10,13 @@ Layout (``schema: "binpick.tree/1"``)::
                  sectional_area_m2, class}]
     attitudes  [{group, direction, R_cam_obj, sectional_area_m2, model_normal, model_axis,
                  work_model: {L1..L6: the target's features, region<k>_{inertia, normal, axis,
-                 plane_angle, shape, coverage, skew}: each region of the noise-free observation},
+                 plane_angle, shape, coverage, skew}: each region of the noise-free observation,
+                 region<k>_{edge_directions, edge_counts, edges}: its edge models
+                 (vision.edge_distribution.EdgeModels.to_arrays)},
                  observations, determination: {rules, model_regions, model_skew, half_turn_open,
-                 observations, error_deg_median, error_deg_p90, error_deg_median_up_to_half_turn,
-                 half_turns, half_turn_settled}}]
+                 model_half_turn_edges, observations, A6: {adopted, rate_fit, rate_check,
+                 a3_rate_fit, a3_rate_check, margin, reason}, error_deg_median, error_deg_p90,
+                 error_deg_median_up_to_half_turn, half_turns, half_turn_settled}}]
     root       the classification node tree (tree.rules.Node): {kind, attitudes, rule, component,
                threshold, margin, children, reason}
     stats      {shape_groups, attitudes, classes, twins, depth, rules_adopted, ambiguous}
@@ -112,7 +115,8 @@ class Tree:
             sensor = Sensor(**{k: (tuple(map(tuple, v)) if k == "light_dirs" else v) for k, v in d["sensor"].items()})
             root = _node_from_dict(d["root"])
             for node in root.nodes():
-                if node.kind not in ("split", "leaf", "ambiguous") or (len(node.children) == 2) != (node.kind == "split"):
+                children = {"split": (2,), "compare": tuple(range(2, 1000)), "leaf": (0,), "ambiguous": (0,)}
+                if len(node.children) not in children.get(node.kind, ()):
                     raise ValueError(f"node of kind {node.kind!r} with {len(node.children)} children")
             return cls(dict(d["part"]), sensor, dict(d["noise"]), dict(d["settings"]), tuple(d["groups"]),
                        tuple(Attitude.from_dict(a) for a in d["attitudes"]), root, dict(d["stats"]))

@@ -6,7 +6,8 @@ the rotation about it from the region's original face shape (A4): the circular s
 best turns the work model's ``d(theta)`` onto the observed one (:func:`shape_rotation`) moves
 the model's axis into the observation. Both are matched to the same
 two directions of the work model, in the object frame, by the two-vector (TRIAD) fit.
-Edges (A6, A7), which would settle a region symmetric about its axis, are not used yet.
+:func:`candidate_axes` gives the next-best shifts too, and the edge rule
+(:func:`vision.edge_distribution.choose_by_edges`) picks among them and the two ends of each.
 """
 
 import numpy as np
@@ -73,21 +74,74 @@ def half_turn(shape, model_shape):
     return float(np.pi) if turned < same else 0.0
 
 
-def shape_rotation(shape, model_shape):
-    """Radians ``phi`` in [0, 2 pi) that turn the work model's face shape onto the observed one,
-    ``shape(theta) ~ model_shape(theta - phi)`` (both ``d(theta)`` from their own image-x
-    reference, :func:`vision.features.face_shape`): the best circular shift, refined by a
-    parabola through its neighbours (rule A4 on the whole outline, not only its axis)."""
+SKEW_MIN = 0.1  # a work model's skewness below this says nothing about the axis's ends
+
+
+def shape_rotations(shape, model_shape, *, count=1, separation_deg=20.0):
+    """``list`` of up to ``count`` radians in [0, 2 pi): the circular shifts at the lowest local
+    minima of the cost of :func:`shape_rotation`, best first (the first is its answer), each at
+    least ``separation_deg`` from the better ones."""
     d, m = np.asarray(shape, dtype=np.float64), np.asarray(model_shape, dtype=np.float64)
     if d.shape != m.shape or d.ndim != 1 or len(d) < 3:
         raise InputError(f"shape: {d.shape} bins; expected the work model's {m.shape}, at least 3")
     n = len(d)
     cost = np.array([np.sum((np.roll(m, k) - d) ** 2) for k in range(n)])
-    k = int(np.argmin(cost))
-    a, b, c = cost[(k - 1) % n], cost[k], cost[(k + 1) % n]
-    den = a - 2 * b + c
-    frac = 0.5 * (a - c) / den if den > 0 else 0.0
-    return float(((k + np.clip(frac, -0.5, 0.5)) * 2 * np.pi / n) % (2 * np.pi))
+    minima = ([k for k in range(n) if cost[k] <= cost[(k - 1) % n] and cost[k] < cost[(k + 1) % n]]
+              or [int(np.argmin(cost))])
+    out = []
+    for k in sorted(minima, key=lambda k: (cost[k], k)):
+        a, b, c = cost[(k - 1) % n], cost[k], cost[(k + 1) % n]
+        den = a - 2 * b + c
+        frac = 0.5 * (a - c) / den if den > 0 else 0.0
+        phi = float(((k + np.clip(frac, -0.5, 0.5)) * 2 * np.pi / n) % (2 * np.pi))
+        if all(abs((phi - x + np.pi) % (2 * np.pi) - np.pi) >= np.radians(separation_deg) for x in out):
+            out.append(phi)
+        if len(out) == count:
+            break
+    return out
+
+
+def shape_rotation(shape, model_shape):
+    """Radians ``phi`` in [0, 2 pi) that turn the work model's face shape onto the observed one,
+    ``shape(theta) ~ model_shape(theta - phi)`` (both ``d(theta)`` from their own image-x
+    reference, :func:`vision.features.face_shape`): the best circular shift, refined by a
+    parabola through its neighbours (rule A4 on the whole outline, not only its axis)."""
+    return shape_rotations(shape, model_shape, count=1)[0]
+
+
+def candidate_axes(observed, model, alpha, *, count=1):
+    """``list`` of radians in the image: where the work model region ``model``'s axis (at
+    ``alpha`` from its image x, in its face plane) may lie in the ``observed`` region, best
+    first (both regions have ``coverage``, ``shape``, ``skew``, ``mean_normal``, ``axis`` and
+    ``mask``, as :class:`vision.interpretation.RegionView`).
+
+    A4: the circular shifts that turn the model's ``d(theta)`` onto the observed one
+    (:func:`shape_rotations`, ``count`` of them), when both curves hold a boundary point in at
+    least 90% of their bins; otherwise (a face not star-shaped about its mass centre, whose
+    filled-in bins differ between views) the observed canonical axis alone. A3: of each, the
+    end of the axis where the area leans the same way as the model's, when both skews are clear
+    of ``SKEW_MIN`` (a symmetric outline leaves the end open).
+    """
+    from vision.features import axis_skew, image_angle
+
+    if observed.coverage >= 0.9 and model.coverage >= 0.9:
+        axes = [image_angle(alpha + phi, observed.mean_normal)
+                for phi in shape_rotations(observed.shape, model.shape, count=count)]
+    else:
+        axes = [observed.axis]
+    out = []
+    for axis in axes:
+        if abs(model.skew) > SKEW_MIN:
+            skew = axis_skew(observed.mask, observed.mean_normal, axis)
+            if abs(skew) > SKEW_MIN and np.sign(skew) != np.sign(model.skew):
+                axis += np.pi
+        out.append(float(axis))
+    return out
+
+
+def determine_axis(observed, model, alpha):
+    """Radians in the image: the best of :func:`candidate_axes` (rules A4 and A3)."""
+    return candidate_axes(observed, model, alpha, count=1)[0]
 
 
 def rotation_angle_deg(R_a, R_b):

@@ -113,3 +113,19 @@ def test_binpick_compile_refuses_bad_arguments(tmp_path):
     assert p.returncode == 2 and "a folder" in p.stderr
     p = run("--part", "no_such_part", "--out", str(tmp_path / "t.json"))
     assert p.returncode == 2 and "no_such_part" in p.stderr
+
+
+def test_an_l5_compare_node_round_trips_and_a_malformed_one_is_refused(tree):
+    import dataclasses
+
+    from tree.rules import Node
+    from tree.tree_file import Tree
+
+    leaves = tuple(Node("leaf", (a,)) for a in tree.root.attitudes[:2])
+    compare = Node("compare", tree.root.attitudes[:2], "L5", -1, float("nan"), 0.3, leaves, "measured")
+    d = dataclasses.replace(tree, root=compare).to_dict()
+    back = Tree.from_dict(json.loads(json.dumps(d)))
+    assert back.root.kind == "compare" and back.root.rule == "L5" and len(back.root.children) == 2
+    d["root"]["children"] = d["root"]["children"][:1]
+    with pytest.raises(InputError, match="node of kind 'compare' with 1 children"):
+        Tree.from_dict(d)

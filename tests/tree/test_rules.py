@@ -47,7 +47,7 @@ def _face_view(points_mm, turn_deg, tilt_deg=0.0):
     image and tilted about the image y axis, seen orthographically-ish at 0.5 mm per pixel."""
     import cv2
 
-    from tree.observe import _region_view
+    from vision.interpretation import region_view
 
     H = W = 200
     pix, f = 0.0005, 1700.0
@@ -62,7 +62,7 @@ def _face_view(points_mm, turn_deg, tilt_deg=0.0):
     normals = np.broadcast_to(n, (H, W, 3)).copy()
     depth = np.full((H, W), pix * f)
     K = np.array([[f, 0, W / 2], [0, f, H / 2], [0, 0, 1.0]])
-    return _region_view(labels, 1, normals, depth, K)
+    return region_view(labels, 1, normals, depth, K)
 
 
 @pytest.mark.parametrize("name, polygon", [
@@ -71,7 +71,7 @@ def _face_view(points_mm, turn_deg, tilt_deg=0.0):
 ])
 @pytest.mark.parametrize("tilt", [0.0, 40.0])
 def test_the_rotation_rules_find_a_turned_face(name, polygon, tilt):
-    from tree.compile import determine_axis
+    from vision.attitude import determine_axis
     from vision.features import plane_angle
 
     model = _face_view(polygon, 0.0, tilt)

@@ -1,0 +1,48 @@
+"""L5's adoption on scores with a known answer: the edges split off what they tell apart and
+leave the rest ambiguous; a group is chosen only by a decisive margin."""
+
+import numpy as np
+
+from tree.edge_rules import _separate
+from tree.rules import RULE_NAMES
+from vision.interpretation import best_attitude, best_group
+
+
+def features(elongation):
+    """One observation's features: every rule's vector alike but L1's elongation."""
+    return {**{r: np.array([1.0, 2.0]) for r in RULE_NAMES}, "L1": np.array([1.0, elongation])}
+
+
+def scored_set(n=10):
+    """Class 0 explained best by its own edges; classes 1 and 2 explained equally by theirs."""
+    rows = []
+    for i in range(n):
+        rows.append((0, i % 2, {0: 0.8, 1: 0.2, 2: 0.25}))
+        rows.append((1, i % 2, {0: 0.2, 1: 0.5, 2: 0.5}))
+        rows.append((2, i % 2, {0: 0.1, 1: 0.45, 2: 0.5}))
+    return rows
+
+
+def test_l5_splits_off_what_the_edges_tell_apart_and_names_the_rest():
+    same = {c: [features(0.5)] * 10 for c in (0, 1, 2)}  # no threshold rule can split
+    node = _separate((0, 1, 2), "", same, {0: [0], 1: [1], 2: [2]}, scored_set(), 0.05)
+    assert node.kind == "compare" and node.rule == "L5"
+    assert [c.attitudes for c in node.children] == [(0,), (1, 2)]
+    assert node.children[0].kind == "leaf" and node.children[1].kind == "ambiguous"
+    assert "S2, S3" in node.children[1].reason and "beyond the scope" in node.children[1].reason
+    assert np.isclose(node.margin, 0.4)  # own side's best less the other's: median of 0.55, 0.3 and 0.4
+
+
+def test_a_threshold_rule_is_preferred_inside_what_l5_split_off():
+    feats = {0: [features(0.5 + 0.001 * i) for i in range(10)], 1: [features(0.1 + 0.001 * i) for i in range(10)],
+             2: [features(0.9 + 0.001 * i) for i in range(10)]}
+    node = _separate((0, 1, 2), "", feats, {0: [0], 1: [1], 2: [2]}, scored_set(), 0.05)
+    # the elongation separates all three by itself: a threshold split comes first
+    assert node.kind == "split" and node.rule == "L1" and node.component == 1
+
+
+def test_best_group_needs_a_decisive_margin_and_every_score():
+    assert best_group({1: 0.6, 2: 0.3, 3: 0.55}, [[1], [2, 3]]) is None
+    assert best_group({1: 0.7, 2: 0.3, 3: 0.55}, [[1], [2, 3]]) == 0
+    assert best_group({1: 0.7, 2: float("nan"), 3: 0.1}, [[1], [2, 3]]) is None
+    assert best_attitude({4: 0.2, 7: 0.9}) == 7 and best_attitude({4: 0.2}) is None

@@ -1,0 +1,236 @@
+"""Interpreting one region with a representative attitude's work model: which of the work
+model's regions it is, and the attitudes that would put that region there.
+
+Shared by the tree compiler (which measures the rules on its synthetic observations) and the
+recognizer (which applies them to a scene's regions), so both read a work model the same way:
+
+- :class:`RegionView`: what the direction and rotation rules use of an observed region
+  (:func:`region_view` computes it from the maps);
+- :class:`WorkRegion`: one region of a work model, as the tree file stores it;
+- :func:`interpretations`: A1 (the mean normal onto the work region's), A4 (the best circular
+  shifts of d(theta)) and A3 (the skew for the end), both ends of each, for every work region
+  whose face inertia is close to the observed one: the first is the answer of A1 + A4 + A3
+  alone, the rest are what the edge rule A6 chooses among (:func:`choose`).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from scenes.errors import InputError
+from vision.attitude import attitude_from_region, candidate_axes, rotation_angle_deg
+from vision.edge_distribution import DECISIVE, DISTINCT_DEG, EdgeModels, choose_by_edges
+from vision.features import (axis_skew, canonical_axis, face_inertia, face_shape, mask_moments, mean_normal,
+                             region_pixel, shape_coverage)
+
+SHAPE_BINS = 72  # the rotation rule's face shape: 5 deg bins
+A4_CANDIDATES = 3  # circular shifts of d(theta) offered to A6, best first
+REGION_SLACK = 0.1  # work regions whose inertia distance is this close to the nearest's are candidates too
+
+
+@dataclass(frozen=True, eq=False)
+class RegionView:
+    """One observed region, as the direction and rotation rules use it.
+
+    Attributes
+    ----------
+    inertia : (2,) float64
+        ``[sqrt(area) m, elongation]`` of its original face inertia.
+    mean_normal : (3,) float64
+        EGI mass centre, camera frame.
+    axis : float
+        Canonical axis (:func:`vision.features.canonical_axis`), radians in the image.
+    shape : (72,) float64
+        Face shape ``d(theta)`` from the image x axis.
+    coverage : float
+        The fraction of ``shape``'s bins with a boundary point (:func:`vision.features.shape_coverage`).
+    skew : float
+        Skewness of its area along ``axis`` (:func:`vision.features.axis_skew`).
+    mask : (H, W) bool
+        Its pixels.
+    centroid : (2,) float64
+        Its mass centre ``(u, v)``, pixels.
+    pixel : float
+        Metres per pixel at it (:func:`vision.features.region_pixel`).
+    """
+
+    inertia: np.ndarray
+    mean_normal: np.ndarray
+    axis: float
+    shape: np.ndarray
+    coverage: float
+    skew: float
+    mask: np.ndarray
+    centroid: np.ndarray
+    pixel: float
+
+
+def region_view(labels, label, normals, depth, K):
+    """:class:`RegionView` of region ``label`` of ``labels`` ((H, W) int), from the needle map
+    ``normals`` ((H, W, 3), camera frame), the z-depth ``depth`` ((H, W) metres, NaN where none)
+    and the intrinsics ``K`` ((3, 3))."""
+    mask = np.asarray(labels) == label
+    pixel = region_pixel(mask, depth, K)
+    n = mean_normal(normals[mask], pixel)
+    fi = face_inertia(mask, n, pixel)
+    axis = canonical_axis(mask, n, pixel)
+    return RegionView(np.array([np.sqrt(fi.area), fi.elongation]), n, axis,
+                      face_shape(mask, n, pixel, bins=SHAPE_BINS, reference=0.0),
+                      shape_coverage(mask, n, pixel, bins=SHAPE_BINS, reference=0.0), axis_skew(mask, n, axis), mask,
+                      mask_moments(mask).centroid, float(pixel))
+
+
+@dataclass(frozen=True, eq=False)
+class WorkRegion:
+    """One region of a representative attitude's work model.
+
+    Attributes
+    ----------
+    index : int
+        Its place among the work model's regions (0: the target's).
+    inertia : (2,) float64
+        As :attr:`RegionView.inertia`.
+    normal, axis : (3,) float64
+        Its mean normal and its canonical axis, object frame.
+    plane_angle : float
+        Radians in its face plane from the image x axis to its axis, at the representative attitude.
+    shape : (72,) float64
+    coverage, skew : float
+        As in :class:`RegionView`, at the representative attitude.
+    edges : vision.edge_distribution.EdgeModels
+        Its half-turn edges from the directions of the attitude's range.
+    """
+
+    index: int
+    inertia: np.ndarray
+    normal: np.ndarray
+    axis: np.ndarray
+    plane_angle: float
+    shape: np.ndarray
+    coverage: float
+    skew: float
+    edges: EdgeModels
+
+    @classmethod
+    def from_work_model(cls, work_model, k):
+        """Region ``k`` of a work model (the tree file's ``region<k>_*`` entries)."""
+        p = f"region{k}_"
+        try:
+            return cls(k, np.asarray(work_model[p + "inertia"], dtype=np.float64),
+                       np.asarray(work_model[p + "normal"], dtype=np.float64),
+                       np.asarray(work_model[p + "axis"], dtype=np.float64),
+                       float(np.asarray(work_model[p + "plane_angle"]).ravel()[0]),
+                       np.asarray(work_model[p + "shape"], dtype=np.float64),
+                       float(np.asarray(work_model[p + "coverage"]).ravel()[0]),
+                       float(np.asarray(work_model[p + "skew"]).ravel()[0]),
+                       EdgeModels.from_arrays(work_model[p + "edge_directions"], work_model[p + "edge_counts"],
+                                              work_model[p + "edges"]))
+        except KeyError as e:
+            raise InputError(f"work model: no {e.args[0]!r}; expected the region entries of a binpick.tree/1 "
+                             "attitude") from None
+
+    @staticmethod
+    def all_of(work_model):
+        """``list`` of every :class:`WorkRegion` of a work model, in order."""
+        out = []
+        while f"region{len(out)}_inertia" in work_model:
+            out.append(WorkRegion.from_work_model(work_model, len(out)))
+        return out
+
+
+def inertia_distance(observed, model):
+    """``float``: how far apart two face inertias ``[sqrt(area), elongation]`` are (relative size
+    difference plus elongation difference)."""
+    return float(abs(observed[0] - model[0]) / model[0] + abs(observed[1] - model[1]))
+
+
+@dataclass(frozen=True, eq=False)
+class Interpretation:
+    """One way to read an observed region with a work model.
+
+    Attributes
+    ----------
+    region : WorkRegion
+        The work region it is taken for.
+    R_cam_obj : (3, 3) float64
+        The attitude that puts that work region there.
+    axis : float
+        Where it puts the work region's axis in the image, radians.
+    """
+
+    region: WorkRegion
+    R_cam_obj: np.ndarray
+    axis: float
+
+
+def interpretations(observed, regions, *, count=A4_CANDIDATES, slack=REGION_SLACK):
+    """``list`` of :class:`Interpretation` of ``observed`` (a :class:`RegionView`) with the work
+    regions ``regions``; the first is A1 + A4 + A3's answer (the nearest inertia, the best shift,
+    the end the skew gives), then its other end, then the next shifts and the other work regions
+    within ``slack`` of the nearest inertia. Empty when no region gives an attitude (an axis
+    along the normal)."""
+    if not regions:
+        raise InputError("regions: none; expected the work regions of an attitude")
+    cost = [inertia_distance(observed.inertia, r.inertia) for r in regions]
+    out = []
+    for k in sorted(range(len(regions)), key=lambda k: (cost[k], k)):
+        if cost[k] > min(cost) + slack:
+            break
+        r = regions[k]
+        try:
+            for axis in candidate_axes(observed, r, r.plane_angle, count=count):
+                for a in (axis, axis + np.pi):
+                    out.append(Interpretation(r, attitude_from_region(observed.mean_normal, a, r.normal, r.axis), a))
+        except InputError:
+            continue
+    return out
+
+
+def choose(edges, direction, observed, candidates):
+    """:class:`vision.edge_distribution.EdgeChoice` among ``candidates`` (:func:`interpretations`)
+    by their work regions' edges on the edge map (rule A6)."""
+    return choose_by_edges(edges, direction, [(c.region.edges, c.R_cam_obj, c.axis) for c in candidates],
+                           observed.centroid, observed.mean_normal, observed.pixel)
+
+
+def rivals(candidates, k):
+    """Indices of the candidates that are another attitude than candidate ``k`` (more than
+    ``DISTINCT_DEG`` away)."""
+    return [j for j, c in enumerate(candidates)
+            if rotation_angle_deg(c.R_cam_obj, candidates[k].R_cam_obj) > DISTINCT_DEG]
+
+
+def attitude_scores(edges, direction, observed, regions_by_attitude):
+    """``dict`` attitude -> float: how well each attitude's edges explain ``observed`` (rule L5):
+    the best edge support (:func:`vision.edge_distribution.edge_support`) of any of its
+    :func:`interpretations`; NaN where none had edges to search for.
+
+    ``regions_by_attitude`` maps each candidate attitude (its shape group index) to its work
+    regions (:meth:`WorkRegion.all_of`)."""
+    out = {}
+    for a, regions in regions_by_attitude.items():
+        candidates = interpretations(observed, regions)
+        s = np.array(choose(edges, direction, observed, candidates).supports if candidates else [], dtype=np.float64)
+        out[a] = float(np.nanmax(s)) if np.isfinite(s).any() else float("nan")
+    return out
+
+
+def best_group(scores, groups, *, decisive=DECISIVE):
+    """Index of the group of attitudes (``groups``: sequence of sequences of attitudes) whose best
+    score (:func:`attitude_scores`) beats every other group's best by at least ``decisive``, or
+    None (undecided, or an attitude without a score: it cannot be ruled out)."""
+    if any(not np.isfinite(scores[a]) for g in groups for a in g):
+        return None
+    best = [max(scores[a] for a in g) for g in groups]
+    k = int(np.argmax(best))
+    if len(groups) > 1 and all(best[k] - b >= decisive for j, b in enumerate(best) if j != k):
+        return k
+    return None
+
+
+def best_attitude(scores, *, decisive=DECISIVE):
+    """The attitude of ``scores`` (:func:`attitude_scores`) whose score beats every other's by at
+    least ``decisive``, or None (see :func:`best_group`)."""
+    attitudes = sorted(scores)
+    k = best_group(scores, [[a] for a in attitudes], decisive=decisive)
+    return None if k is None else attitudes[k]
