@@ -64,6 +64,8 @@ def run(names, figures):
             "attitudes_within_5_deg": sum(1 for d in det if d["error_deg_median"] is not None
                                           and d["error_deg_median"] <= 5.0),
             "a6": {str(a.group + 1): a.determination["A6"] for a in tree.attitudes},
+            "brothers": {str(a.group + 1): a.determination["brothers"] for a in tree.attitudes},
+            "choice": {str(a.group + 1): a.determination["choice"] for a in tree.attitudes},
             "l5": [{"kind": n.kind, "attitudes": [a + 1 for a in n.attitudes], "reason": n.reason}
                    for n in tree.root.nodes() if n.kind in ("compare", "ambiguous")],
         })
@@ -91,7 +93,7 @@ def report(res):
              "attitude; compile time from the part loaded to the tree built (no cache).", "",
              "| part | symmetry | CAD faces | shape groups | attitudes | groups without one | classes (twins by "
              "symmetry) | depth | splits | rules adopted | not separable | attitudes with error <= 5 deg (the rules "
-             "adopted, median per attitude); up to a half turn | A6 adopted | compile s |",
+             "adopted, median per attitude); up to a half turn | choice among the candidates | compile s |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
         why = "; ".join(f"S{k}: {v}" for k, v in r["without"].items()) or "-"
@@ -101,30 +103,34 @@ def report(res):
                      f"{r['classes']}{f' ({twins})' if twins else ''} | {r['depth']} | "
                      f"{r['splits']} | {', '.join(r['rules']) or '-'} | {amb} | {r['attitudes_within_5_deg']} of "
                      f"{r['attitudes']}; {r['attitudes_within_5_deg_up_to_half_turn']} | "
-                     f"{' '.join(f'S{k}' for k, v in r['a6'].items() if v['adopted']) or '-'} | {r['seconds']:.1f} |")
+                     f"{'; '.join(f'S{k} {v}' for k, v in r['choice'].items() if v) or '-'} | {r['seconds']:.1f} |")
     lines += ["", "Attitudes whose region is symmetric about its centre, so that the region alone gives the "
               "rotation only up to a half turn: " + "; ".join(
                   f"{r['part']}: " + (" ".join(f"S{a}" for a in r["half_turn_open"]) or "none") for r in res["rows"]) + ".",
-              "", "Median attitude error per attitude with the rules adopted (A1+A4+A3, and A6 where adopted), "
+              "", "Median attitude error per attitude with the rules adopted (A1+A4+A3, and the choice among the "
+              "candidates where one was adopted), "
               "degrees (a value near 180 is a half turn about the face's normal that the rules did not settle), "
               "and in brackets up to that half turn:", ""]
     for r in res["rows"]:
         up = r["attitude_error_up_to_half_turn_deg"]
         lines.append(f"- {r['part']}: " + ", ".join(
             (f"S{k} {v:.1f} ({up[k]:.1f})" if v is not None else f"S{k} -") for k, v in r["attitude_error_deg"].items()))
-    lines += ["", "The edge rule A6, per attitude where it could search (enough half-turn edges): share of the "
-              "observations it got right (within 5 deg of the best candidate, over the observations where a "
-              "candidate was within 5 deg of the truth) on the fitting half / the checking half, against "
-              "A1+A4+A3 alone, and its margin (median support of the right candidate less the best rival); "
-              "adopted where it beats A1+A4+A3 on the fitting half, does no worse on the checking half, and its median "
-              "error is no larger on either:", ""]
+    lines += ["", "The choice among the candidates, per attitude where it could search (enough half-turn "
+              "edges): share of the observations the edges (A6) got right (within 5 deg of the best candidate, over "
+              "the observations where a candidate was within 5 deg of the truth) on the fitting half / the checking "
+              "half, against A1+A4+A3 alone, and A6's margin (median support of the right candidate less the best "
+              "rival); the same shares for the brother regions (A3) and for the brothers then the edges. A way is "
+              "acceptable where it beats A1+A4+A3 on the fitting half, does no worse on the checking half, and its "
+              "median error is no larger on either; the acceptable one right most often is adopted:", ""]
     for r in res["rows"]:
         def pct(x):
             return "-" if x is None else f"{x:.0%}"
 
         cells = [f"S{k} {pct(v['rate_fit'])}/{pct(v['rate_check'])} vs {pct(v['a3_rate_fit'])}/"
-                 f"{pct(v['a3_rate_check'])}, {v['margin']:+.2f}{' adopted' if v['adopted'] else ''}"
-                 for k, v in r["a6"].items() if v.get("margin") is not None]
+                 f"{pct(v['a3_rate_check'])}, {v['margin']:+.2f}; brothers {pct(b['rate_fit'])}/{pct(b['rate_check'])},"
+                 f" then edges {pct(b['with_edges']['rate_fit'])}/{pct(b['with_edges']['rate_check'])}"
+                 f"{' (' + r['choice'][k] + ' adopted)' if r['choice'][k] else ''}"
+                 for (k, v), b in zip(r["a6"].items(), r["brothers"].values()) if v.get("margin") is not None]
         lines.append(f"- {r['part']}: " + ("; ".join(cells) or "nowhere"))
     lines += ["", "The edge rule L5 on each set of attitudes no threshold separates (adopted as a compare node "
               "when the edges pick the right attitude in at least 80% of both halves of the observations):", ""]

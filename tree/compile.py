@@ -23,16 +23,14 @@ Steps (the paper's "Deriving the interpretation tree"):
    chosen by the area's skew along it (A3); a work model whose region is symmetric about its
    centre (skew and half-turned ``d(theta)`` alike) is marked ``half_turn_open``: from that
    region alone the rotation is known up to a half turn;
-6. the edge rule A6 (:mod:`vision.edge_distribution`): the work model's edges around each of
-   its regions that a half turn does not map onto edges of their own, searched for on each
-   observation's edge map under both ends of the axis, for each work-model region whose face
-   inertia is within ``REGION_SLACK`` of the nearest (two faces that look alike are told apart
-   by what lies around them). It is adopted for an attitude when, on the first half of the
-   observations, it comes out right more often than A1 + A4 + A3 alone; the second half checks
-   it. Its margin is the median over the observations of the support of the right candidate
-   less the best of the others.
+6. the edge work models (:mod:`tree.edge_models`: the edges around each work-model region
+   that a half turn does not map onto edges, from every direction of the range) and the
+   choice among the other candidates (the other end, the next shifts, alike regions, A7's
+   turns of a cylindrical region): by the edges (A6), by the brother regions' positions (A3),
+   or both, whichever is measured to do best (:mod:`tree.edge_rules`).
    ``half_turn_settled`` says whether at most a quarter of the observations came out a half
-   turn off, with the rules adopted.
+   turn off, with the rules adopted;
+7. L5 on the sets the threshold rules leave ambiguous (:func:`tree.edge_rules.adopt_l5`).
 
 Random numbers come from ``numpy.random.default_rng([seed, attitude, sample])``: the same part,
 sensor and settings give the same tree, byte for byte.
@@ -53,12 +51,12 @@ from tree.tree_file import Attitude, Tree
 from vision.attitude import lift_axis, roll
 from tree.edge_models import edge_models
 from tree.edge_rules import adopt_l5, determination_rules
-from vision.interpretation import WorkRegion
+from vision.interpretation import CHOICE_SETTINGS, WorkRegion
 from vision.features import plane_angle
 
 log = logging.getLogger(__name__)
 
-COMPILER_VERSION = 13  # bump when a change to the compiler changes its trees
+COMPILER_VERSION = 15  # bump when a change to the compiler changes its trees
 JITTER_DEG = 6.0  # observations: up to this far from a direction of the range (half the 240-dome spacing)
 
 
@@ -111,7 +109,7 @@ def compile_tree(part, sensor, *, samples=24, seed=0, noise=Noise(), min_margin=
         samples_by[g.index] = [o.features for o in obs]
         counts[g.index] = len(obs)
         edges = edge_models(viewer, model, rep_view, _distinct([-rep_view.R_cam_obj[2]] + rng_dirs))
-        work = work_model(model, rep_view.R_cam_obj, edges)
+        work = work_model(model, rep_view.R_cam_obj, edges, sensor.distance)
         models[g.index] = (model, rep_view.R_cam_obj, work)
         observed[g.index] = (obs, truths)
         determination[g.index] = determination_rules(WorkRegion.all_of(work), model.target, obs, truths,
@@ -153,7 +151,8 @@ def compile_tree(part, sensor, *, samples=24, seed=0, noise=Noise(), min_margin=
     log.info("compiled %s in %.1f s: %s", part.name, time.perf_counter() - t0, stats)
     return Tree({"name": part.name, "mesh_sha256": part.mesh_hash, "faces": len(part.faces)}, sensor,
                 noise.to_dict(), {"samples": samples, "seed": seed, "min_margin": min_margin,
-                                  "range_subdivisions": range_subdivisions, "compiler": COMPILER_VERSION},
+                                  "range_subdivisions": range_subdivisions, "compiler": COMPILER_VERSION,
+                                  "choice": CHOICE_SETTINGS},
                 tuple(group_rows), tuple(attitudes), root, stats)
 
 
@@ -178,19 +177,21 @@ def _distinct(directions, *, cos=0.9999):
     return np.array(out)
 
 
-def work_model(model, R_rep, edges):
+def work_model(model, R_rep, edges, distance):
     """``dict`` of str -> array: the work model of a representative attitude, as the tree file
     stores it: the target's features (L1..L6) and, per region of the noise-free observation
     ``model`` at R_cam_obj ``R_rep``, what the direction and rotation rules need
     (:meth:`vision.interpretation.WorkRegion.from_work_model` reads it back), with its edge
-    models ``edges``."""
+    models ``edges``; the camera is ``distance`` metres from the part's mass centre."""
+    camera_obj = -distance * np.asarray(R_rep)[2]  # the camera's centre in the object frame
     regions = {}
     for k, p in enumerate(model.parts):
         regions.update({f"region{k}_inertia": p.inertia, f"region{k}_normal": R_rep.T @ p.mean_normal,
                         f"region{k}_axis": R_rep.T @ lift_axis(p.axis, p.mean_normal),
                         f"region{k}_plane_angle": np.array([plane_angle(p.axis, p.mean_normal)]),
                         f"region{k}_shape": p.shape, f"region{k}_coverage": np.array([p.coverage]),
-                        f"region{k}_skew": np.array([p.skew]),
+                        f"region{k}_skew": np.array([p.skew]), f"region{k}_centre": R_rep.T @ p.centre + camera_obj,
+                        f"region{k}_surface": p.surface,
                         **dict(zip((f"region{k}_edge_directions", f"region{k}_edge_counts", f"region{k}_edges"),
                                    edges[k].to_arrays()))})
     return {**model.features, **regions}

@@ -1,20 +1,28 @@
-"""The edge rules' adoption, measured on the compiler's noisy observations.
+"""The choice among a region's candidate attitudes, and the edge rule L5, measured on the
+compiler's noisy observations.
 
-- A6, per representative attitude (:func:`determination_rules`): the direction and rotation
-  from A1 + A4 + A3 (:func:`vision.interpretation.interpretations`, first candidate), and the
-  edge rule's choice among all the candidates (:func:`vision.interpretation.choose`). A choice
-  is right when its error is within ``RIGHT_DEG`` of the best candidate's, counted over the
-  observations where some candidate is within ``RIGHT_DEG`` of the truth. A6 is adopted for an
-  attitude when it is right more often than A1 + A4 + A3 on the first half of the
-  observations (at least ``A6_MIN_COUNTED`` of them with a right candidate) and no less often
-  on the second, and its median error is no larger on either half. Its margin is the median over the
-  observations of the right candidate's support less the best rival's.
+- Per representative attitude (:func:`determination_rules`): A1 + A4 + A3 give the first
+  candidate (:func:`vision.interpretation.interpretations`); the others are its other end, the
+  next d(theta) shifts, the work regions that look alike, and for a cylindrical region the
+  turns about its axis (A7). Three ways to choose among them are measured: A6, the edges
+  (:func:`vision.interpretation.choose`); A3 on the brother regions, whether the other
+  regions seen lie where the candidate puts the work model's other regions
+  (:func:`vision.interpretation.choose_by_brothers`); and the brothers, then the edges among
+  the candidates they leave. A choice is right when its error is within ``RIGHT_DEG`` of the
+  best candidate's, counted over the observations where some candidate is that close to the
+  truth. A way is acceptable when it is right more often than A1 + A4 + A3 on the first half
+  of the observations and no less often on the second (each half with at least
+  ``A6_MIN_COUNTED`` observations that have a right candidate), and its median error is no
+  larger on either half. ``error_deg_median`` is over all the observations,
+  ``error_deg_median_check`` over the checking half only (the half that did not choose). The acceptable way
+  right most often is adopted (``choice``); A6's margin is the median over the observations
+  of the right candidate's support less the best rival's.
 - L5, per set of attitudes no threshold rule separates (:func:`adopt_l5`): the set is split in
   two sides, each observation going to the side whose attitudes' edges explain it best
   (:func:`vision.interpretation.attitude_scores`, :func:`vision.interpretation.best_group`).
-  The split that sends the most observations right (the smaller share of the two halves,
-  alternate observations) is adopted as a ``compare`` node when that share is at least
-  ``L5_MIN_ACCURACY``; each side is split again (a threshold rule first, if one now
+  The split that sends the most of the fitting half of the observations right (alternate
+  observations) is adopted as a ``compare`` node when that share, and the share of the
+  checking half, are at least ``L5_MIN_ACCURACY``; each side is split again (a threshold rule first, if one now
   separates it). What nothing separates stays ambiguous, its reason saying what L5 reached.
 """
 
@@ -22,7 +30,7 @@ import numpy as np
 
 from tree.rules import RULE_NAMES, Node, best_split
 from vision.attitude import SKEW_MIN, rotation_angle_deg
-from vision.interpretation import attitude_scores, best_group, choose, interpretations, rivals
+from vision.interpretation import attitude_scores, best_group, choose, choose_by_brothers, interpretations, rivals
 
 RIGHT_DEG = 5.0  # a choice is right when within this of the best candidate's error
 A6_MIN_COUNTED = 3  # observations with a right candidate that a half needs for its rate
@@ -34,25 +42,39 @@ def _errors(candidates, R, rotations):
     return [min(rotation_angle_deg(c.R_cam_obj, R @ S) for S in rotations) for c in candidates]
 
 
+CHOICES = {"A6": 1, "brothers": 5, "brothers+A6": 6}  # the ways to choose among the candidates: their rows' column
+
+
 def determination_rules(regions, target, obs, truths, symmetry):
     """The attitude determination of one representative attitude, measured on the observations:
-    A1 + A4 + A3, and A6 where it is adopted; errors in degrees, up to the part's symmetries (and
-    up to a half turn about the target face's normal: the ambiguity a region symmetric about
-    its centre leaves)."""
+    A1 + A4 + A3, and the best adopted way to choose among the other candidates (``choice``:
+    A6 on the edges, A3 on the brother regions' positions, or the brothers then the edges;
+    module docstring); errors in degrees, up to the part's symmetries (and up to a half turn
+    about the target face's normal: the ambiguity a region symmetric about its centre leaves)."""
     rotations = symmetry.rotations()
-    rows = []  # per observation: errors of A1+A4+A3, of A6, up to a half turn; A6's margin; the best
+    rows = []  # per observation: errors of A1+A4+A3, of A6, up to a half turn; A6's margin; the best;
+    #            errors of the brothers' choice, and of the brothers' then the edges'
     for o, R in zip(obs, truths):
         t = o.target
         candidates = interpretations(t, regions)
         if not candidates:
             continue
         errors = _errors(candidates, R, rotations)
-        choice = choose(*o.edges(), t, candidates)
+        edges = o.edges()
+        choice = choose(*edges, t, candidates)
         s = np.array(choice.supports)
         right = int(np.argmin(errors))  # the best a choice among the candidates can do
         others = s[rivals(candidates, right)]
         margin = s[right] - np.nanmax(others) if np.isfinite(s[right]) and np.isfinite(others).any() else np.nan
-        rows.append((errors[0], errors[choice.index], min(errors[:2]), margin, min(errors)))
+        kept, _ = choose_by_brothers(o.parts[1:], t, candidates, regions)
+        both = kept[choose(*edges, t, [candidates[k] for k in kept]).index]
+        picks = (0, choice.index, kept[0], both)
+
+        def up_to_half_turn(k):  # the candidates come in pairs, the two ends of one axis
+            return min(errors[k], errors[k ^ 1]) if (k ^ 1) < len(errors) else errors[k]
+
+        rows.append((errors[0], errors[choice.index], min(errors[:2]), margin, min(errors), errors[kept[0]],
+                     errors[both]) + tuple(up_to_half_turn(k) for k in picks))
     d = np.asarray(target.shape)
     symmetric = bool(abs(target.skew) <= SKEW_MIN
                      and np.linalg.norm(np.roll(d, len(d) // 2) - d) <= 0.1 * np.linalg.norm(d))
@@ -60,9 +82,12 @@ def determination_rules(regions, target, obs, truths, symmetry):
            "model_half_turn_edges": [int(np.median([len(x) for x in r.edges.dists])) if r.edges.dists else 0
                                      for r in regions], "observations": len(rows)}
     if not rows:
-        return {**out, "rules": ["A1", "A4", "A3"], "A6": {"adopted": False, "reason": "no observation"},
-                "error_deg_median": None, "error_deg_p90": None, "error_deg_median_up_to_half_turn": None,
-                "half_turns": 0, "half_turn_settled": False}
+        none = {"adopted": False, "rate_fit": None, "rate_check": None}
+        return {**out, "rules": ["A1", "A4", "A3"], "choice": None,
+                "A6": {**none, "a3_rate_fit": None, "a3_rate_check": None, "margin": None, "reason": "no observation"},
+                "brothers": {**none, "with_edges": {"rate_fit": None, "rate_check": None}},
+                "error_deg_median": None, "error_deg_median_check": None, "error_deg_p90": None,
+                "error_deg_median_up_to_half_turn": None, "half_turns": 0, "half_turn_settled": False}
     a = np.array(rows)
     fit, check = slice(0, (len(a) + 1) // 2), slice((len(a) + 1) // 2, None)
 
@@ -71,30 +96,48 @@ def determination_rules(regions, target, obs, truths, symmetry):
         x = x[x[:, 4] <= RIGHT_DEG]
         return float(np.mean(x[:, col] <= x[:, 4] + RIGHT_DEG)) if len(x) >= A6_MIN_COUNTED else None
 
-    def no_worse(part):  # A6's median error no larger than A1 + A4 + A3's
+    def no_worse(col, part):  # the choice's median error no larger than A1 + A4 + A3's
         x = a[part]
-        return not len(x) or bool(np.median(x[:, 1]) <= np.median(x[:, 0]) + 1e-9)
-
-    a3_fit, a6_fit, a3_check, a6_check = rate(0, fit), rate(1, fit), rate(0, check), rate(1, check)
-    margins = a[:, 3][np.isfinite(a[:, 3])]
-    enough = len(margins) > 0 and a6_fit is not None
-    adopted = bool(enough and a6_fit > a3_fit and (a6_check is None or a6_check >= a3_check)
-                   and no_worse(fit) and no_worse(check))
+        return not len(x) or bool(np.median(x[:, col]) <= np.median(x[:, 0]) + 1e-9)
 
     def pct(x):
         return "-" if x is None else f"{x:.0%}"
 
-    said = (f"right in {pct(a6_fit)} / {pct(a6_check)} of the fitting / checking observations, A1 + A4 + A3 alone "
-            f"{pct(a3_fit)} / {pct(a3_check)}")
-    a6 = {"adopted": adopted, "rate_fit": a6_fit, "rate_check": a6_check, "a3_rate_fit": a3_fit,
-          "a3_rate_check": a3_check, "margin": float(np.median(margins)) if len(margins) else None,
-          "reason": ("too few half-turn edges, or observations with a right candidate, to measure it" if not enough else
-                     f"adopted: {said}" if adopted else f"not adopted: {said}")}
-    e = a[:, 1] if adopted else a[:, 0]
+    base_fit, base_check = rate(0, fit), rate(0, check)
+    margins = a[:, 3][np.isfinite(a[:, 3])]
+    measured = {}
+    for name, col in CHOICES.items():
+        f, c = rate(col, fit), rate(col, check)
+        ok = bool(f is not None and c is not None and f > base_fit and c >= base_check and no_worse(col, fit)
+                  and no_worse(col, check))
+        measured[name] = {"adopted": False, "acceptable": ok, "rate_fit": f, "rate_check": c,
+                          "said": f"right in {pct(f)} / {pct(c)} of the fitting / checking observations, "
+                                  f"A1 + A4 + A3 alone {pct(base_fit)} / {pct(base_check)}"}
+    ok = [n for n in CHOICES if measured[n]["acceptable"]]
+    best = max(ok, key=lambda n: (measured[n]["rate_fit"], measured[n]["rate_check"] or 0.0, -len(n))) if ok else None
+    if best is not None:
+        measured[best]["adopted"] = True
+    enough = len(margins) > 0 and measured["A6"]["rate_fit"] is not None
+    a6 = {"adopted": best in ("A6", "brothers+A6"), "rate_fit": measured["A6"]["rate_fit"],
+          "rate_check": measured["A6"]["rate_check"], "a3_rate_fit": base_fit, "a3_rate_check": base_check,
+          "margin": float(np.median(margins)) if len(margins) else None,
+          "reason": ("too few half-turn edges, or observations with a right candidate, to measure it" if not enough
+                     else ("adopted: " if best in ("A6", "brothers+A6") else
+                           f"acceptable, but {best} does better: " if measured["A6"]["acceptable"] else
+                           "not adopted: ") + measured["A6"]["said"])}
+    brothers = {k: measured["brothers"][k] for k in ("rate_fit", "rate_check")}
+    brothers.update({"adopted": best in ("brothers", "brothers+A6"),
+                     "with_edges": {k: measured["brothers+A6"][k] for k in ("rate_fit", "rate_check")}})
+    e = a[:, CHOICES[best]] if best else a[:, 0]
+    e_half = a[:, 7 + list((None,) + tuple(CHOICES)).index(best)]
     half_turns = int(np.sum(e > 150.0))
-    return {**out, "rules": ["A1", "A4", "A3"] + (["A6"] if adopted else []), "A6": a6,
-            "error_deg_median": float(np.median(e)), "error_deg_p90": float(np.percentile(e, 90)),
-            "error_deg_median_up_to_half_turn": float(np.median(a[:, 2])), "half_turns": half_turns,
+    rules = ["A1", "A4", "A3"] + {None: [], "A6": ["A6"], "brothers": ["A3 brothers"],
+                                  "brothers+A6": ["A3 brothers", "A6"]}[best]
+    return {**out, "rules": rules, "choice": best, "A6": a6, "brothers": brothers,
+            "error_deg_median": float(np.median(e)),
+            "error_deg_median_check": float(np.median(e[check])) if len(e[check]) else None,
+            "error_deg_p90": float(np.percentile(e, 90)),
+            "error_deg_median_up_to_half_turn": float(np.median(e_half)), "half_turns": half_turns,
             "half_turn_settled": half_turns * 4 <= len(e)}
 
 
@@ -136,9 +179,15 @@ def adopt_l5(root, classes, members, regions, observed, *, min_margin=0.05):
     return _separate(tuple(ids), root.reason, classes, members, scored, min_margin)
 
 
+L5_MAX_CLASSES = 12  # L5 tries every split of a set in two up to this many classes (2^11 splits)
+
+
 def _l5_split(ids, members, scored):
-    """``(accuracy, lower, upper, margin)`` of the best split of the classes ``ids`` in two by
-    the edges, or None: accuracy the smaller of the two halves' shares routed right."""
+    """``(accuracy fit, accuracy check, lower, upper, margin)`` of the best split of the classes
+    ``ids`` in two by the edges, or None: the split is chosen on the fitting half of the
+    observations (the share routed to the right side) and checked on the other."""
+    if len(ids) > L5_MAX_CLASSES:
+        return None
     best = None
     first, rest = ids[0], ids[1:]
     for mask in range(2 ** len(rest)):
@@ -153,17 +202,23 @@ def _l5_split(ids, members, scored):
                 continue
             mine = 0 if c in side_a else 1
             right[half].append(best_group(scores, groups) == mine)
-            own, other = (max(scores[a] for a in groups[g]) for g in (mine, 1 - mine))
+            own, other = (_best(scores[a] for a in groups[g]) for g in (mine, 1 - mine))
             if np.isfinite(own) and np.isfinite(other):
                 margins.append(own - other)
-        acc = min(float(np.mean(right[h])) if right[h] else 0.0 for h in (0, 1))
-        key = (acc, -abs(len(side_a) - len(side_b)))
+        acc = [float(np.mean(right[h])) if right[h] else 0.0 for h in (0, 1)]
+        key = (acc[0], -abs(len(side_a) - len(side_b)))
         if best is None or key > best[0]:
-            best = (key, side_a, side_b, float(np.median(margins)) if margins else float("nan"))
+            best = (key, acc, side_a, side_b, float(np.median(margins)) if margins else float("nan"))
     if best is None:
         return None
-    (acc, _), side_a, side_b, margin = best
-    return acc, tuple(sorted(side_a)), tuple(sorted(side_b)), margin
+    _, acc, side_a, side_b, margin = best
+    return acc[0], acc[1], tuple(sorted(side_a)), tuple(sorted(side_b)), margin
+
+
+def _best(values):
+    """The largest of ``values``, NaN when none is finite."""
+    v = np.array(list(values), dtype=np.float64)
+    return float(np.nanmax(v)) if np.isfinite(v).any() else float("nan")
 
 
 def _separate(ids, reason, classes, members, scored, min_margin):
@@ -178,14 +233,15 @@ def _separate(ids, reason, classes, members, scored, min_margin):
                     tuple(_separate(side, reason, classes, members, scored, min_margin) for side in (lower, upper)))
     l5 = _l5_split(ids, members, scored)
     names = ", ".join(f"S{a + 1}" for a in ids)
-    if l5 is not None and l5[0] >= L5_MIN_ACCURACY:
-        acc, lower, upper, margin = l5
-        said = (f"L5 (edges) sends {acc:.0%} of each half of the observations to the right side "
-                f"({' '.join(f'S{a + 1}' for a in lower)} | {' '.join(f'S{a + 1}' for a in upper)})")
+    if l5 is not None and min(l5[:2]) >= L5_MIN_ACCURACY:
+        acc_fit, acc_check, lower, upper, margin = l5
+        said = (f"L5 (edges) sends {acc_fit:.0%} / {acc_check:.0%} of the fitting / checking observations to the "
+                f"right side ({' '.join(f'S{a + 1}' for a in lower)} | {' '.join(f'S{a + 1}' for a in upper)})")
         return Node("compare", ids, "L5", -1, float("nan"), margin,
                     tuple(_separate(side, reason, classes, members, scored, min_margin) for side in (lower, upper)),
                     said)
-    best = "no split" if l5 is None else f"at best {l5[0]:.0%} of a half"
+    best = ("no split tried" if l5 is None else
+            f"{l5[0]:.0%} / {l5[1]:.0%} of the fitting / checking observations at best")
     why = (split and f"the best threshold split ({split[1]}[{split[2]}]) has margin {split[0]:.3f}, under "
            f"{min_margin}") or "no feature varies between them"
     return Node("ambiguous", ids, margin=float("nan") if split is None else split[0],

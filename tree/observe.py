@@ -88,7 +88,7 @@ def synthetic_images(view, light_dirs, *, albedo=0.6, noise=None, rng=None):
     S = np.asarray(light_dirs, dtype=np.float64)
     n = view.normals.astype(np.float64)
     seen = view.face >= 0
-    cos = np.clip(np.einsum("hwc,lc->lhw", n, S), 0.0, None)
+    cos = np.clip(np.moveaxis(n @ S.T, -1, 0), 0.0, None)
     images = albedo * (cos * view.lit + AMBIENT) * seen
     if noise is not None and noise.image > 0:
         if rng is None:

@@ -39,8 +39,9 @@ class Node:
     ----------
     kind : str
         ``split`` (a threshold on one feature component sends an observation to one of two
-        children), ``compare`` (rule L5: the children, one leaf per attitude, are compared by
-        their edges, :func:`vision.interpretation.attitude_scores`; set by
+        children), ``compare`` (rule L5: an observation goes to the one of its two children,
+        each a subtree over a side of the attitudes, whose attitudes' edges explain it best by
+        ``decisive``, :func:`vision.interpretation.best_group`; set by
         :func:`tree.edge_rules.adopt_l5`), ``leaf`` (one attitude) or ``ambiguous``
         (attitudes no rule separates).
     attitudes : tuple of int
@@ -52,8 +53,9 @@ class Node:
     threshold : float
         Below it: the first child; at or above: the second.
     margin : float
-        A split's margin (module docstring); a compare node's median edge support of the right
-        attitude less the best other's; for an ambiguous leaf the best margin any split reached.
+        A split's margin (module docstring); a compare node's median, over the observations,
+        of the best edge support on their own side less the best on the other side; for an
+        ambiguous leaf the best margin any split reached.
     children : tuple of Node
         A split's two children.
     reason : str

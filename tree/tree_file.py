@@ -5,18 +5,23 @@ Layout (``schema: "binpick.tree/1"``)::
     part       {name, mesh_sha256, faces}
     sensor     tree.apparent.Sensor fields (the light rig in the camera frame, pixel, thresholds)
     noise      tree.observe.Noise fields
-    settings   {samples, seed, min_margin, range_subdivisions, compiler}
+    settings   {samples, seed, min_margin, range_subdivisions, compiler, choice: the constants of
+               the candidates and choices (vision.interpretation.CHOICE_SETTINGS)}
     groups     [{index, label: [face ids], members: [direction indices], representative, reason,
                  sectional_area_m2, class}]
     attitudes  [{group, direction, R_cam_obj, sectional_area_m2, model_normal, model_axis,
                  work_model: {L1..L6: the target's features, region<k>_{inertia, normal, axis,
                  plane_angle, shape, coverage, skew}: each region of the noise-free observation,
-                 region<k>_{edge_directions, edge_counts, edges}: its edge models
-                 (vision.edge_distribution.EdgeModels.to_arrays)},
-                 observations, determination: {rules, model_regions, model_skew, half_turn_open,
-                 model_half_turn_edges, observations, A6: {adopted, rate_fit, rate_check,
-                 a3_rate_fit, a3_rate_check, margin, reason}, error_deg_median, error_deg_p90,
-                 error_deg_median_up_to_half_turn, half_turns, half_turn_settled}}]
+                 region<k>_{centre, surface}: its surface points' mean (object frame) and
+                 surface characteristics, region<k>_{edge_directions, edge_counts, edges}: its
+                 edge models (vision.edge_distribution.EdgeModels.to_arrays); read back by
+                 vision.interpretation.WorkRegion},
+                 observations, determination: {rules, choice (null, "A6", "brothers",
+                 "brothers+A6": how to choose among the candidates, tree.edge_rules),
+                 model_regions, model_skew, half_turn_open, model_half_turn_edges, observations,
+                 A6: {adopted, rate_fit, rate_check, a3_rate_fit, a3_rate_check, margin, reason},
+                 brothers: {adopted, rate_fit, rate_check, with_edges}, error_deg_median,
+                 error_deg_p90, error_deg_median_up_to_half_turn, half_turns, half_turn_settled}}]
     root       the classification node tree (tree.rules.Node): {kind, attitudes, rule, component,
                threshold, margin, children, reason}
     stats      {shape_groups, attitudes, classes, twins, depth, rules_adopted, ambiguous}
@@ -115,7 +120,7 @@ class Tree:
             sensor = Sensor(**{k: (tuple(map(tuple, v)) if k == "light_dirs" else v) for k, v in d["sensor"].items()})
             root = _node_from_dict(d["root"])
             for node in root.nodes():
-                children = {"split": (2,), "compare": tuple(range(2, 1000)), "leaf": (0,), "ambiguous": (0,)}
+                children = {"split": (2,), "compare": (2,), "leaf": (0,), "ambiguous": (0,)}
                 if len(node.children) not in children.get(node.kind, ()):
                     raise ValueError(f"node of kind {node.kind!r} with {len(node.children)} children")
             return cls(dict(d["part"]), sensor, dict(d["noise"]), dict(d["settings"]), tuple(d["groups"]),

@@ -85,7 +85,8 @@ def shape_rotations(shape, model_shape, *, count=1, separation_deg=20.0):
     if d.shape != m.shape or d.ndim != 1 or len(d) < 3:
         raise InputError(f"shape: {d.shape} bins; expected the work model's {m.shape}, at least 3")
     n = len(d)
-    cost = np.array([np.sum((np.roll(m, k) - d) ** 2) for k in range(n)])
+    rolled = m[(np.arange(n)[None, :] - np.arange(n)[:, None]) % n]  # row k: np.roll(m, k)
+    cost = np.sum((rolled - d) ** 2, axis=1)
     minima = ([k for k in range(n) if cost[k] <= cost[(k - 1) % n] and cost[k] < cost[(k + 1) % n]]
               or [int(np.argmin(cost))])
     out = []

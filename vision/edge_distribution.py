@@ -127,18 +127,36 @@ def _same_line(a, b, tolerance_rad):
     return np.abs((a - b + np.pi / 2) % np.pi - np.pi / 2) <= tolerance_rad
 
 
+def _matched(points, tangents, other, *, tolerance, angle_deg, neighbours=16):
+    """``(N,) bool``: for each of ``points`` ((N, 2)) with ``tangents``, whether ``other`` (an
+    :class:`EdgeDistribution`) has a point within ``tolerance`` whose direction is within
+    ``angle_deg`` (the ``neighbours`` nearest first, all of them where those are all near)."""
+    from scipy.spatial import cKDTree
+
+    if not len(other) or not len(points):
+        return np.zeros(len(points), dtype=bool)
+    tol = np.radians(angle_deg)
+    tangents = np.asarray(tangents)
+    tree = cKDTree(other.points)
+    k = min(neighbours, len(other))
+    bound = tolerance * (1 + 1e-9)  # the bound is strict; the tolerance is not
+    dist, idx = tree.query(points, k=k, distance_upper_bound=bound)
+    dist, idx = dist.reshape(len(points), k), idx.reshape(len(points), k)
+    near = np.isfinite(dist)
+    out = (near & _same_line(other.tangents[np.minimum(idx, len(other) - 1)], tangents[:, None], tol)).any(axis=1)
+    full = np.flatnonzero(~out & near[:, -1])  # all k neighbours within reach: there may be more
+    for i, found in zip(full, tree.query_ball_point(points[full], bound)):
+        out[i] = bool(np.any(_same_line(other.tangents[found], tangents[i], tol)))
+    return out
+
+
 def half_turn_edges(dist, *, tolerance, angle_deg=ANGLE_TOLERANCE_DEG):
     """The :class:`EdgeDistribution` of the points of ``dist`` that a half turn does not map onto
     an edge of its own: no point of ``dist`` within ``tolerance`` metres of the reflected point
     (``-p``) has its direction within ``angle_deg``."""
-    from scipy.spatial import cKDTree
-
     if not len(dist):
         return dist
-    tree = cKDTree(dist.points)
-    tol = np.radians(angle_deg)
-    keep = np.array([not np.any(_same_line(dist.tangents[near], dist.tangents[i], tol))
-                     for i, near in enumerate(tree.query_ball_point(-dist.points, tolerance))], dtype=bool)
+    keep = ~_matched(-dist.points, dist.tangents, dist, tolerance=tolerance, angle_deg=angle_deg)
     return EdgeDistribution(dist.points[keep], dist.tangents[keep])
 
 
@@ -179,19 +197,12 @@ def common_edges(dists, *, tolerance, angle_deg=ANGLE_TOLERANCE_DEG, votes=2):
     """The :class:`EdgeDistribution` of the points of ``dists[0]`` that have an edge of the same
     direction within ``tolerance`` metres in at least ``votes - 1`` of the other distributions
     (the same region seen under other rotations about the view)."""
-    from scipy.spatial import cKDTree
-
     first = dists[0]
     if not len(first):
         return first
     count = np.ones(len(first), dtype=int)
-    tol = np.radians(angle_deg)
     for other in dists[1:]:
-        if not len(other):
-            continue
-        near = cKDTree(other.points).query_ball_point(first.points, tolerance)
-        count += np.array([bool(np.any(_same_line(other.tangents[k], first.tangents[i], tol)))
-                           for i, k in enumerate(near)], dtype=int)
+        count += _matched(first.points, first.tangents, other, tolerance=tolerance, angle_deg=angle_deg)
     keep = count >= votes
     return EdgeDistribution(first.points[keep], first.tangents[keep])
 

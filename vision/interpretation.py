@@ -9,8 +9,13 @@ recognizer (which applies them to a scene's regions), so both read a work model 
 - :class:`WorkRegion`: one region of a work model, as the tree file stores it;
 - :func:`interpretations`: A1 (the mean normal onto the work region's), A4 (the best circular
   shifts of d(theta)) and A3 (the skew for the end), both ends of each, for every work region
-  whose face inertia is close to the observed one: the first is the answer of A1 + A4 + A3
-  alone, the rest are what the edge rule A6 chooses among (:func:`choose`).
+  whose face inertia is close to the observed one, and A7's turns of a cylindrical one: the
+  first is the answer of A1 + A4 + A3 alone, the rest are what the edges (A6, :func:`choose`)
+  and the brother regions (A3, :func:`choose_by_brothers`) choose among;
+- :func:`attitude_scores` and :func:`best_group`: L5, which attitude's edges explain a region.
+
+The constants that shape the candidates and the choices are recorded in a tree's settings
+(:data:`CHOICE_SETTINGS`), so a recognizer can check it applies the rules as compiled.
 """
 
 from dataclasses import dataclass
@@ -18,14 +23,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from scenes.errors import InputError
+from scenes.transforms import axis_angle_matrix
 from vision.attitude import attitude_from_region, candidate_axes, rotation_angle_deg
-from vision.edge_distribution import DECISIVE, DISTINCT_DEG, EdgeModels, choose_by_edges
+from vision.edge_distribution import DECISIVE, DISTINCT_DEG, MIN_EDGES, EdgeModels, choose_by_edges
 from vision.features import (axis_skew, canonical_axis, face_inertia, face_shape, mask_moments, mean_normal,
-                             region_pixel, shape_coverage)
+                             region_pixel, shape_coverage, surface_characteristics)
 
 SHAPE_BINS = 72  # the rotation rule's face shape: 5 deg bins
 A4_CANDIDATES = 3  # circular shifts of d(theta) offered to A6, best first
 REGION_SLACK = 0.1  # work regions whose inertia distance is this close to the nearest's are candidates too
+CURVED = 0.5  # a work region at least this cylindrical gets A7's turns about its axis
+A7_TURNS_DEG = tuple(float(x) for x in np.arange(-40.0, 41.0, 10.0) if x != 0)  # about a cylindrical region's axis
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,6 +60,10 @@ class RegionView:
         Its mass centre ``(u, v)``, pixels.
     pixel : float
         Metres per pixel at it (:func:`vision.features.region_pixel`).
+    centre : (3,) float64
+        Mean of its surface points, metres, camera frame (NaN where it has no depth).
+    surface : (4,) float64
+        Its surface characteristic distribution (:func:`vision.features.surface_characteristics`).
     """
 
     inertia: np.ndarray
@@ -63,6 +75,8 @@ class RegionView:
     mask: np.ndarray
     centroid: np.ndarray
     pixel: float
+    centre: np.ndarray
+    surface: np.ndarray
 
 
 def region_view(labels, label, normals, depth, K):
@@ -77,7 +91,19 @@ def region_view(labels, label, normals, depth, K):
     return RegionView(np.array([np.sqrt(fi.area), fi.elongation]), n, axis,
                       face_shape(mask, n, pixel, bins=SHAPE_BINS, reference=0.0),
                       shape_coverage(mask, n, pixel, bins=SHAPE_BINS, reference=0.0), axis_skew(mask, n, axis), mask,
-                      mask_moments(mask).centroid, float(pixel))
+                      mask_moments(mask).centroid, float(pixel), surface_centre(mask, depth, K),
+                      surface_characteristics(normals, mask, pixel))
+
+
+def surface_centre(mask, depth, K):
+    """``(3,) float64``: the mean of the surface points of the pixels of ``mask`` with a depth,
+    metres, camera frame (``depth`` (H, W) z-depth; ``K`` the intrinsics); NaN when none has."""
+    v, u = np.nonzero(np.asarray(mask) & np.isfinite(depth))
+    if not len(u):
+        return np.full(3, np.nan)
+    z = np.asarray(depth, dtype=np.float64)[v, u]
+    rays = np.stack([u, v, np.ones(len(u))], axis=1) @ np.linalg.inv(np.asarray(K, dtype=np.float64)).T
+    return (rays * z[:, None]).mean(axis=0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,6 +125,10 @@ class WorkRegion:
         As in :class:`RegionView`, at the representative attitude.
     edges : vision.edge_distribution.EdgeModels
         Its half-turn edges from the directions of the attitude's range.
+    centre : (3,) float64
+        Mean of its surface points at the representative attitude, metres, object frame.
+    surface : (4,) float64
+        Its surface characteristic distribution at the representative attitude.
     """
 
     index: int
@@ -110,6 +140,13 @@ class WorkRegion:
     coverage: float
     skew: float
     edges: EdgeModels
+    centre: np.ndarray
+    surface: np.ndarray
+
+    @property
+    def curved(self):
+        """``bool``: mostly cylindrical (its mean normal then moves with the viewer)."""
+        return bool(self.surface[1] >= CURVED)
 
     @classmethod
     def from_work_model(cls, work_model, k):
@@ -124,7 +161,9 @@ class WorkRegion:
                        float(np.asarray(work_model[p + "coverage"]).ravel()[0]),
                        float(np.asarray(work_model[p + "skew"]).ravel()[0]),
                        EdgeModels.from_arrays(work_model[p + "edge_directions"], work_model[p + "edge_counts"],
-                                              work_model[p + "edges"]))
+                                              work_model[p + "edges"]),
+                       np.asarray(work_model[p + "centre"], dtype=np.float64),
+                       np.asarray(work_model[p + "surface"], dtype=np.float64))
         except KeyError as e:
             raise InputError(f"work model: no {e.args[0]!r}; expected the region entries of a binpick.tree/1 "
                              "attitude") from None
@@ -156,19 +195,29 @@ class Interpretation:
         The attitude that puts that work region there.
     axis : float
         Where it puts the work region's axis in the image, radians.
+    rule : str
+        ``A4`` (a shift of d(theta)) or ``A7`` (a turn about a cylindrical region's axis).
     """
 
     region: WorkRegion
     R_cam_obj: np.ndarray
     axis: float
+    rule: str = "A4"
 
 
-def interpretations(observed, regions, *, count=A4_CANDIDATES, slack=REGION_SLACK):
+def interpretations(observed, regions, *, count=A4_CANDIDATES, slack=REGION_SLACK, turns=True):
     """``list`` of :class:`Interpretation` of ``observed`` (a :class:`RegionView`) with the work
     regions ``regions``; the first is A1 + A4 + A3's answer (the nearest inertia, the best shift,
     the end the skew gives), then its other end, then the next shifts and the other work regions
-    within ``slack`` of the nearest inertia. Empty when no region gives an attitude (an axis
-    along the normal)."""
+    within ``slack`` of the nearest inertia (a region that gives no attitude, its axis along its
+    normal, is passed over).
+
+    A7 (with ``turns``): a cylindrical work region's mean normal is wherever the sensor sees the
+    cylinder best, so it moves with the viewer and A1 does not give the direction. For such a
+    region the candidates also turn the work model about the region's axis by
+    ``A7_TURNS_DEG`` (the normal seen is then another of the cylinder's); the brother regions
+    and the edges choose.
+    """
     if not regions:
         raise InputError("regions: none; expected the work regions of an attitude")
     cost = [inertia_distance(observed.inertia, r.inertia) for r in regions]
@@ -178,12 +227,49 @@ def interpretations(observed, regions, *, count=A4_CANDIDATES, slack=REGION_SLAC
             break
         r = regions[k]
         try:
-            for axis in candidate_axes(observed, r, r.plane_angle, count=count):
+            axes = candidate_axes(observed, r, r.plane_angle, count=count)
+            for axis in axes:
                 for a in (axis, axis + np.pi):
                     out.append(Interpretation(r, attitude_from_region(observed.mean_normal, a, r.normal, r.axis), a))
+            if turns and r.curved:
+                for turn in A7_TURNS_DEG:
+                    normal = axis_angle_matrix(r.axis, np.radians(turn)) @ r.normal
+                    for a in (axes[0], axes[0] + np.pi):
+                        out.append(Interpretation(r, attitude_from_region(observed.mean_normal, a, normal, r.axis), a,
+                                                  "A7"))
         except InputError:
             continue
     return out
+
+
+BROTHER_REACH = 0.5  # a brother region matches a predicted one within this times the latter's sqrt(area)
+
+
+def brother_support(brothers, target, candidate, regions):
+    """``float`` in [0, 1]: the share of the observed ``brothers`` (other :class:`RegionView` of
+    the part, with centres) whose centre lies where ``candidate`` (an :class:`Interpretation`
+    of ``target``) puts a centre of one of the work model's other ``regions``, within
+    ``BROTHER_REACH`` of that region's size: the position of the observable areas (rule A3 on
+    the brother regions). NaN without brothers or depth."""
+    seen = [b.centre for b in brothers if np.isfinite(b.centre).all()]
+    if not seen or not np.isfinite(target.centre).all():
+        return float("nan")
+    R = candidate.R_cam_obj
+    t = target.centre - R @ candidate.region.centre
+    predicted = [(R @ r.centre + t, BROTHER_REACH * r.inertia[0]) for r in regions if r is not candidate.region]
+    if not predicted:
+        return 0.0
+    return float(np.mean([any(np.linalg.norm(c - p) <= reach for p, reach in predicted) for c in seen]))
+
+
+def choose_by_brothers(brothers, target, candidates, regions):
+    """``(kept, supports)``: the indices of ``candidates`` whose :func:`brother_support` is the
+    best (all of them when none has one), and each candidate's support."""
+    s = np.array([brother_support(brothers, target, c, regions) for c in candidates], dtype=np.float64)
+    if not np.isfinite(s).any():
+        return list(range(len(candidates))), tuple(s)
+    best = np.nanmax(s)
+    return [k for k in range(len(candidates)) if np.isfinite(s[k]) and s[k] >= best - 1e-9], tuple(s)
 
 
 def choose(edges, direction, observed, candidates):
@@ -209,7 +295,7 @@ def attitude_scores(edges, direction, observed, regions_by_attitude):
     regions (:meth:`WorkRegion.all_of`)."""
     out = {}
     for a, regions in regions_by_attitude.items():
-        candidates = interpretations(observed, regions)
+        candidates = interpretations(observed, regions, turns=False)
         s = np.array(choose(edges, direction, observed, candidates).supports if candidates else [], dtype=np.float64)
         out[a] = float(np.nanmax(s)) if np.isfinite(s).any() else float("nan")
     return out
@@ -234,3 +320,8 @@ def best_attitude(scores, *, decisive=DECISIVE):
     attitudes = sorted(scores)
     k = best_group(scores, [[a] for a in attitudes], decisive=decisive)
     return None if k is None else attitudes[k]
+
+
+CHOICE_SETTINGS = {"a4_candidates": A4_CANDIDATES, "region_slack": REGION_SLACK, "curved": CURVED,
+                   "a7_turns_deg": list(A7_TURNS_DEG), "brother_reach": BROTHER_REACH, "decisive": DECISIVE,
+                   "distinct_deg": DISTINCT_DEG, "min_edges": MIN_EDGES, "l5_turns": False}

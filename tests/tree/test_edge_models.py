@@ -36,9 +36,15 @@ def step_view():
 
 
 def test_each_top_has_its_own_half_turn_edges(step_view):
-    _, _, _, model, models = step_view
+    viewer, d, rep_view, model, models = step_view
     assert len(model.parts) == 2  # the two tops, split at the step (the lower one partly in its shadow)
     assert all(isinstance(m, EdgeModels) and len(m.dists) == 2 and len(m.dists[1]) >= 20 for m in models)
+    # each work region's centre lies on its top face (a mean of points on a plane), in the object frame
+    regions = WorkRegion.all_of(work_model(model, rep_view.R_cam_obj, models, viewer.sensor.distance))
+    for r in regions:
+        _, gap, _ = trimesh.proximity.closest_point(viewer.part.mesh, [r.centre])
+        assert gap[0] < 0.0005 and abs(r.normal @ np.array([0.0, 0.0, 1.0])) > 0.99
+    assert abs(regions[0].centre[2] - regions[1].centre[2]) == pytest.approx(0.015, abs=0.0005)  # the step
     assert np.allclose(EdgeModels.from_arrays(*models[0].to_arrays()).dists[0].points, models[0].dists[0].points,
                        atol=5e-7, rtol=0)  # stored to a micrometre
 
@@ -47,7 +53,7 @@ def test_a6_finds_the_end_that_the_region_alone_leaves_open(step_view):
     viewer, d, rep_view, model, models = step_view
     # the work regions as the tree file stores them and the recognizer reads them back
     regions = WorkRegion.all_of(Attitude.from_dict(Attitude(0, d, rep_view.R_cam_obj, 0.0, d, d,
-                                                            work_model(model, rep_view.R_cam_obj, models), 1,
+                                                            work_model(model, rep_view.R_cam_obj, models, viewer.sensor.distance), 1,
                                                             {}).to_dict()).work_model)
     decided = 0
     turns = np.arange(0.7, 5.3, 0.35)

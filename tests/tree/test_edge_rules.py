@@ -33,7 +33,7 @@ def test_l5_splits_off_what_the_edges_tell_apart_and_names_the_rest():
     assert np.isclose(node.margin, 0.4)  # own side's best less the other's: median of 0.55, 0.3 and 0.4
 
 
-def test_a_threshold_rule_is_preferred_inside_what_l5_split_off():
+def test_a_threshold_rule_that_separates_comes_before_l5():
     feats = {0: [features(0.5 + 0.001 * i) for i in range(10)], 1: [features(0.1 + 0.001 * i) for i in range(10)],
              2: [features(0.9 + 0.001 * i) for i in range(10)]}
     node = _separate((0, 1, 2), "", feats, {0: [0], 1: [1], 2: [2]}, scored_set(), 0.05)

@@ -141,3 +141,18 @@ def test_a_tilted_face_gives_its_edges_in_metres_of_the_face_plane():
     # gradient along u (direction 0): the edge line runs along the image v axis, lifted onto the plane
     t3 = lift_axis(np.pi / 2, n)
     assert np.allclose(dist.tangents, np.arctan2(t3 @ e1, t3 @ e0) % np.pi, atol=1e-9)
+
+
+def test_matching_edges_agrees_with_a_brute_force_search():
+    from vision.edge_distribution import _matched
+
+    rng = np.random.default_rng(5)
+    other = EdgeDistribution(rng.uniform(0, 0.01, size=(400, 2)), rng.uniform(0, np.pi, 400))  # dense: > 16 near
+    pts, tang = rng.uniform(0, 0.01, size=(300, 2)), rng.uniform(0, np.pi, 300)
+    got = _matched(pts, tang, other, tolerance=0.0012, angle_deg=20.0)
+    d = np.linalg.norm(pts[:, None] - other.points[None], axis=2)
+    diff = np.abs((tang[:, None] - other.tangents[None] + np.pi / 2) % np.pi - np.pi / 2)
+    assert np.array_equal(got, ((d <= 0.0012) & (diff <= np.radians(20))).any(axis=1))
+    # a point exactly at the tolerance counts
+    one = EdgeDistribution(np.array([[0.001, 0.0]]), np.array([0.0]))
+    assert _matched(np.zeros((1, 2)), np.zeros(1), one, tolerance=0.001, angle_deg=20.0).all()

@@ -1,0 +1,71 @@
+"""Reading a region with a work model: the candidates (A1 + A4 + A3 first, A7's turns of a
+cylindrical region) and the brother regions' test (A3), with known answers."""
+
+import numpy as np
+import pytest
+
+from scenes.errors import InputError
+from scenes.transforms import axis_angle_matrix
+from vision.attitude import rotation_angle_deg
+from vision.edge_distribution import EdgeModels
+from vision.interpretation import (A7_TURNS_DEG, Interpretation, RegionView, WorkRegion, brother_support,
+                                   choose_by_brothers, interpretations)
+
+NO_EDGES = EdgeModels(np.zeros((0, 3)), ())
+
+
+def work_region(index, normal, axis, centre, *, surface=(1.0, 0.0, 0.0, 0.0), size=0.02):
+    return WorkRegion(index, np.array([size, 0.3]), np.asarray(normal, float), np.asarray(axis, float), 0.0,
+                      np.ones(72), 0.5, 0.0, NO_EDGES, np.asarray(centre, float), np.asarray(surface, float))
+
+
+def seen(mean_normal, axis, centre, *, size=0.02):
+    """A region view that gives its canonical axis to A4 (coverage under 0.9) and no skew."""
+    return RegionView(np.array([size, 0.3]), np.asarray(mean_normal, float), float(axis), np.ones(72), 0.5, 0.0,
+                      np.ones((3, 3), bool), np.array([1.0, 1.0]), 0.001, np.asarray(centre, float),
+                      np.array([1.0, 0.0, 0.0, 0.0]))
+
+
+def test_the_brother_regions_tell_the_right_end():
+    # the target face (normal +z of the object) with a brother region 30 mm along its axis +x
+    target = work_region(0, [0, 0, 1], [1, 0, 0], [0, 0, 0.01])
+    brother = work_region(1, [0, 0, 1], [1, 0, 0], [0.03, 0, 0.0])
+    R = np.diag([1.0, -1.0, -1.0])  # the camera looks down the object's -z: the face is seen square-on
+    t = np.array([0.0, 0.0, 0.85])
+    obs_target = seen(R @ target.normal, 0.0, R @ target.centre + t)
+    obs_brother = seen(R @ brother.normal, 0.0, R @ brother.centre + t)
+    right = Interpretation(target, R, 0.0)
+    turned = Interpretation(target, R @ axis_angle_matrix([0, 0, 1], np.pi), np.pi)
+    regions = [target, brother]
+    assert brother_support([obs_brother], obs_target, right, regions) == 1.0
+    assert brother_support([obs_brother], obs_target, turned, regions) == 0.0
+    kept, supports = choose_by_brothers([obs_brother], obs_target, [turned, right], regions)
+    assert kept == [1] and supports == (0.0, 1.0)
+    # no brother seen: the rule says nothing, and every candidate is kept
+    assert np.isnan(brother_support([], obs_target, right, regions))
+    assert choose_by_brothers([], obs_target, [turned, right], regions)[0] == [0, 1]
+
+
+def test_a_cylindrical_region_also_gets_a7_turns_about_its_axis():
+    n, a = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])  # a cylinder along x, seen on top
+    flat = work_region(0, n, a, [0, 0, 0])
+    curved = work_region(0, n, a, [0, 0, 0], surface=(0.1, 0.9, 0.0, 0.0))
+    view = seen([0.0, 0.0, -1.0], 0.0, [0, 0, 0.85])
+    plain = interpretations(view, [flat])
+    assert [c.rule for c in plain] == ["A4", "A4"]  # both ends of the one axis
+    turned = interpretations(view, [curved])
+    a7 = [c for c in turned if c.rule == "A7"]
+    assert turned[0].rule == "A4" and len(a7) == 2 * len(A7_TURNS_DEG)
+    # each turn reads the observed normal as another normal of the cylinder: R maps it onto the view's
+    for c, turn in zip(a7[0::2], A7_TURNS_DEG):
+        assert np.allclose(c.R_cam_obj @ (axis_angle_matrix(a, np.radians(turn)) @ n), view.mean_normal, atol=1e-9)
+        assert np.isclose(rotation_angle_deg(c.R_cam_obj, turned[0].R_cam_obj), abs(turn))
+    assert len(interpretations(view, [curved], turns=False)) == 2
+    with pytest.raises(InputError, match="regions: none"):
+        interpretations(view, [])
+
+
+def test_a_work_model_without_its_region_entries_is_refused():
+    with pytest.raises(InputError, match="no 'region0_inertia'"):
+        WorkRegion.from_work_model({"L1": np.ones(2)}, 0)
+    assert WorkRegion.all_of({"L1": np.ones(2)}) == []
