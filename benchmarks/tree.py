@@ -66,6 +66,8 @@ def run(names, figures):
             "a6": {str(a.group + 1): a.determination["A6"] for a in tree.attitudes},
             "brothers": {str(a.group + 1): a.determination["brothers"] for a in tree.attitudes},
             "choice": {str(a.group + 1): a.determination["choice"] for a in tree.attitudes},
+            "a2": {str(a.group + 1): a.determination["A2"] for a in tree.attitudes},
+            "a5": {str(a.group + 1): a.determination["A5"] for a in tree.attitudes},
             "l5": [{"kind": n.kind, "attitudes": [a + 1 for a in n.attitudes], "reason": n.reason}
                    for n in tree.root.nodes() if n.kind in ("compare", "ambiguous")],
         })
@@ -119,7 +121,8 @@ def report(res):
               "edges): share of the observations the edges (A6) got right (within 5 deg of the best candidate, over "
               "the observations where a candidate was within 5 deg of the truth) on the fitting half / the checking "
               "half, against A1+A4+A3 alone, and A6's margin (median support of the right candidate less the best "
-              "rival); the same shares for the brother regions (A3) and for the brothers then the edges. A way is "
+              "rival); the same shares for the brother regions (A3), the brothers then the edges, A2 (the normals) "
+              "then the edges, and A5 (the surface classes' positions) then the edges. A way is "
               "acceptable where it beats A1+A4+A3 on the fitting half, does no worse on the checking half, and its "
               "median error is no larger on either; the acceptable one right most often is adopted:", ""]
     for r in res["rows"]:
@@ -128,9 +131,11 @@ def report(res):
 
         cells = [f"S{k} {pct(v['rate_fit'])}/{pct(v['rate_check'])} vs {pct(v['a3_rate_fit'])}/"
                  f"{pct(v['a3_rate_check'])}, {v['margin']:+.2f}; brothers {pct(b['rate_fit'])}/{pct(b['rate_check'])},"
-                 f" then edges {pct(b['with_edges']['rate_fit'])}/{pct(b['with_edges']['rate_check'])}"
+                 f" then edges {pct(b['with_edges']['rate_fit'])}/{pct(b['with_edges']['rate_check'])};"
+                 f" A2 then edges {pct(r['a2'][k]['rate_fit'])}/{pct(r['a2'][k]['rate_check'])};"
+                 f" A5 then edges {pct(r['a5'][k]['rate_fit'])}/{pct(r['a5'][k]['rate_check'])}"
                  f"{' (' + r['choice'][k] + ' adopted)' if r['choice'][k] else ''}"
-                 for (k, v), b in zip(r["a6"].items(), r["brothers"].values()) if v.get("margin") is not None]
+                 for k, v in r["a6"].items() if v.get("margin") is not None for b in [r["brothers"][k]]]
         lines.append(f"- {r['part']}: " + ("; ".join(cells) or "nowhere"))
     lines += ["", "The edge rule L5 on each set of attitudes no threshold separates (adopted as a compare node "
               "when the edges pick the right attitude in at least 80% of both halves of the observations):", ""]

@@ -56,7 +56,7 @@ from vision.features import plane_angle
 
 log = logging.getLogger(__name__)
 
-COMPILER_VERSION = 15  # bump when a change to the compiler changes its trees
+COMPILER_VERSION = 16  # bump when a change to the compiler changes its trees
 JITTER_DEG = 6.0  # observations: up to this far from a direction of the range (half the 240-dome spacing)
 
 
@@ -192,6 +192,9 @@ def work_model(model, R_rep, edges, distance):
                         f"region{k}_shape": p.shape, f"region{k}_coverage": np.array([p.coverage]),
                         f"region{k}_skew": np.array([p.skew]), f"region{k}_centre": R_rep.T @ p.centre + camera_obj,
                         f"region{k}_surface": p.surface,
+                        f"region{k}_needles": np.round(p.needles @ R_rep, 4).ravel(),  # object frame
+                        f"region{k}_class_centres": np.nan_to_num(p.class_centres @ R_rep + camera_obj).ravel(),
+                        f"region{k}_class_present": np.isfinite(p.class_centres).all(axis=1).astype(np.float64),
                         **dict(zip((f"region{k}_edge_directions", f"region{k}_edge_counts", f"region{k}_edges"),
                                    edges[k].to_arrays()))})
     return {**model.features, **regions}

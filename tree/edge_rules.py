@@ -1,36 +1,47 @@
 """The choice among a region's candidate attitudes, and the edge rule L5, measured on the
 compiler's noisy observations.
 
-- Per representative attitude (:func:`determination_rules`): A1 + A4 + A3 give the first
-  candidate (:func:`vision.interpretation.interpretations`); the others are its other end, the
-  next d(theta) shifts, the work regions that look alike, and for a cylindrical region the
-  turns about its axis (A7). Three ways to choose among them are measured: A6, the edges
-  (:func:`vision.interpretation.choose`); A3 on the brother regions, whether the other
-  regions seen lie where the candidate puts the work model's other regions
-  (:func:`vision.interpretation.choose_by_brothers`); and the brothers, then the edges among
-  the candidates they leave. A choice is right when its error is within ``RIGHT_DEG`` of the
-  best candidate's, counted over the observations where some candidate is that close to the
-  truth. A way is acceptable when it is right more often than A1 + A4 + A3 on the first half
-  of the observations and no less often on the second (each half with at least
-  ``A6_MIN_COUNTED`` observations that have a right candidate), and its median error is no
-  larger on either half. ``error_deg_median`` is over all the observations,
-  ``error_deg_median_check`` over the checking half only (the half that did not choose). The acceptable way
-  right most often is adopted (``choice``); A6's margin is the median over the observations
-  of the right candidate's support less the best rival's.
-- L5, per set of attitudes no threshold rule separates (:func:`adopt_l5`): the set is split in
-  two sides, each observation going to the side whose attitudes' edges explain it best
-  (:func:`vision.interpretation.attitude_scores`, :func:`vision.interpretation.best_group`).
-  The split that sends the most of the fitting half of the observations right (alternate
-  observations) is adopted as a ``compare`` node when that share, and the share of the
-  checking half, are at least ``L5_MIN_ACCURACY``; each side is split again (a threshold rule first, if one now
-  separates it). What nothing separates stays ambiguous, its reason saying what L5 reached.
+Per representative attitude (:func:`determination_rules`), A1 + A4 + A3 give the first
+candidate (:func:`vision.interpretation.interpretations`). The others are its other end, the
+next d(theta) shifts, the work regions that look alike, and for a cylindrical region turns
+about its axis (A7). Five ways to choose among them are measured:
+
+- A6, the edges (:func:`vision.interpretation.choose`);
+- A3 on the brother regions: whether the other regions seen lie where the candidate puts the
+  work model's other regions (:func:`vision.interpretation.choose_by_brothers`);
+- the brothers, then the edges among the candidates they leave;
+- A2, the observed normals turned into the object frame against the work region's
+  (:func:`vision.interpretation.needle_misfit`), then the edges;
+- A5, the surface classes' mean points against where the candidate puts the work region's
+  (:func:`vision.interpretation.class_misfit`), then the edges.
+
+A choice is right when its error is within ``RIGHT_DEG`` of the best candidate's, counted over
+the observations where some candidate is that close to the truth. A way is acceptable when
+it is right more often than A1 + A4 + A3 on the first half of the observations and no less
+often on the second (each half with at least ``A6_MIN_COUNTED`` observations that have a
+right candidate), and its median error is no larger on either half. The acceptable way right
+most often is adopted (``choice``). ``error_deg_median`` is over all the observations,
+``error_deg_median_check`` over the checking half only (the half that did not choose). A6's
+margin is the median over the observations of the right candidate's support less the best
+rival's.
+
+L5, per set of attitudes no threshold rule separates (:func:`adopt_l5`), splits the set in two
+sides, each observation going to the side whose attitudes' edges explain it best
+(:func:`vision.interpretation.attitude_scores`, :func:`vision.interpretation.best_group`).
+The split that sends the most of the fitting half of the observations right (alternate
+observations) becomes a ``compare`` node when that share, and the share of the checking
+half, are at least ``L5_MIN_ACCURACY``. Each side is split again, by a threshold rule first if
+one now separates it. What nothing separates stays ambiguous, its reason saying what L5
+reached.
 """
 
 import numpy as np
 
 from tree.rules import RULE_NAMES, Node, best_split
 from vision.attitude import SKEW_MIN, rotation_angle_deg
-from vision.interpretation import attitude_scores, best_group, choose, choose_by_brothers, interpretations, rivals
+from vision.interpretation import (A2_DECISIVE_DEG, A5_DECISIVE, attitude_scores, best_group, choose,
+                                   choose_by_brothers, class_misfit, interpretations, keep_by_misfit, needle_misfit,
+                                   rivals)
 
 RIGHT_DEG = 5.0  # a choice is right when within this of the best candidate's error
 A6_MIN_COUNTED = 3  # observations with a right candidate that a half needs for its rate
@@ -42,7 +53,14 @@ def _errors(candidates, R, rotations):
     return [min(rotation_angle_deg(c.R_cam_obj, R @ S) for S in rotations) for c in candidates]
 
 
-CHOICES = {"A6": 1, "brothers": 5, "brothers+A6": 6}  # the ways to choose among the candidates: their rows' column
+CHOICES = {"A6": 1, "brothers": 5, "brothers+A6": 6, "A2+A6": 7, "A5+A6": 8}  # ways to choose: their rows' column
+UP_TO_HALF = 9  # rows' column of the first up-to-a-half-turn error (A1+A4+A3's), then one per way
+
+
+def kept_then_edges(kept, edges, target, candidates):
+    """Index of the candidate the edges (A6) choose among those ``kept`` by an earlier rule
+    (the first of them when the edges do not decide)."""
+    return kept[choose(*edges, target, [candidates[k] for k in kept]).index]
 
 
 def determination_rules(regions, target, obs, truths, symmetry):
@@ -67,14 +85,16 @@ def determination_rules(regions, target, obs, truths, symmetry):
         others = s[rivals(candidates, right)]
         margin = s[right] - np.nanmax(others) if np.isfinite(s[right]) and np.isfinite(others).any() else np.nan
         kept, _ = choose_by_brothers(o.parts[1:], t, candidates, regions)
-        both = kept[choose(*edges, t, [candidates[k] for k in kept]).index]
-        picks = (0, choice.index, kept[0], both)
+        both = kept_then_edges(kept, edges, t, candidates)
+        a2, a5 = (kept_then_edges(keep_by_misfit([f(t, c) for c in candidates], tol), edges, t, candidates)
+                  for f, tol in ((needle_misfit, A2_DECISIVE_DEG), (class_misfit, A5_DECISIVE)))
+        picks = (0, choice.index, kept[0], both, a2, a5)
 
         def up_to_half_turn(k):  # the candidates come in pairs, the two ends of one axis
             return min(errors[k], errors[k ^ 1]) if (k ^ 1) < len(errors) else errors[k]
 
         rows.append((errors[0], errors[choice.index], min(errors[:2]), margin, min(errors), errors[kept[0]],
-                     errors[both]) + tuple(up_to_half_turn(k) for k in picks))
+                     errors[both], errors[a2], errors[a5]) + tuple(up_to_half_turn(k) for k in picks))
     d = np.asarray(target.shape)
     symmetric = bool(abs(target.skew) <= SKEW_MIN
                      and np.linalg.norm(np.roll(d, len(d) // 2) - d) <= 0.1 * np.linalg.norm(d))
@@ -85,7 +105,7 @@ def determination_rules(regions, target, obs, truths, symmetry):
         none = {"adopted": False, "rate_fit": None, "rate_check": None}
         return {**out, "rules": ["A1", "A4", "A3"], "choice": None,
                 "A6": {**none, "a3_rate_fit": None, "a3_rate_check": None, "margin": None, "reason": "no observation"},
-                "brothers": {**none, "with_edges": {"rate_fit": None, "rate_check": None}},
+                "brothers": {**none, "with_edges": {"rate_fit": None, "rate_check": None}}, "A2": none, "A5": none,
                 "error_deg_median": None, "error_deg_median_check": None, "error_deg_p90": None,
                 "error_deg_median_up_to_half_turn": None, "half_turns": 0, "half_turn_settled": False}
     a = np.array(rows)
@@ -125,15 +145,18 @@ def determination_rules(regions, target, obs, truths, symmetry):
                      else ("adopted: " if best in ("A6", "brothers+A6") else
                            f"acceptable, but {best} does better: " if measured["A6"]["acceptable"] else
                            "not adopted: ") + measured["A6"]["said"])}
+    others = {name[:2]: {"adopted": best == name, "rate_fit": measured[name]["rate_fit"],
+                         "rate_check": measured[name]["rate_check"]} for name in ("A2+A6", "A5+A6")}
     brothers = {k: measured["brothers"][k] for k in ("rate_fit", "rate_check")}
     brothers.update({"adopted": best in ("brothers", "brothers+A6"),
                      "with_edges": {k: measured["brothers+A6"][k] for k in ("rate_fit", "rate_check")}})
     e = a[:, CHOICES[best]] if best else a[:, 0]
-    e_half = a[:, 7 + list((None,) + tuple(CHOICES)).index(best)]
+    e_half = a[:, UP_TO_HALF + list((None,) + tuple(CHOICES)).index(best)]
     half_turns = int(np.sum(e > 150.0))
     rules = ["A1", "A4", "A3"] + {None: [], "A6": ["A6"], "brothers": ["A3 brothers"],
-                                  "brothers+A6": ["A3 brothers", "A6"]}[best]
-    return {**out, "rules": rules, "choice": best, "A6": a6, "brothers": brothers,
+                                  "brothers+A6": ["A3 brothers", "A6"], "A2+A6": ["A2", "A6"],
+                                  "A5+A6": ["A5", "A6"]}[best]
+    return {**out, "rules": rules, "choice": best, "A6": a6, "brothers": brothers, **others,
             "error_deg_median": float(np.median(e)),
             "error_deg_median_check": float(np.median(e[check])) if len(e[check]) else None,
             "error_deg_p90": float(np.percentile(e, 90)),

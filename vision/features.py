@@ -257,10 +257,11 @@ def needle_areas(normals, pixel):
 SURFACE_CLASSES = ("planar", "cylindrical", "elliptic", "hyperbolic")
 
 
-def surface_characteristics(normals, mask, pixel, *, sigma=2.0, planar_curvature=15.0):
-    """The surface characteristic distribution: ``(4,) float64`` fractions of the region's
-    pixels that are planar, cylindrical, elliptic and hyperbolic (:data:`SURFACE_CLASSES`),
-    from the Gaussian and mean curvature of the needle map.
+def surface_classes(normals, mask, pixel, *, sigma=2.0, planar_curvature=15.0):
+    """``(H, W) int8``: the surface characteristic class of each pixel of the region (0 planar,
+    1 cylindrical, 2 elliptic, 3 hyperbolic: :data:`SURFACE_CLASSES`; -1 outside it, and on its
+    border where the derivatives lack neighbours), from the Gaussian and mean curvature of the
+    needle map.
 
     The surface z(x, y) has gradient ``p = -n_x / n_z``, ``q = -n_y / n_z``; their derivatives
     (over normals smoothed by ``sigma`` pixels) give the second fundamental form, so
@@ -276,7 +277,7 @@ def surface_characteristics(normals, mask, pixel, *, sigma=2.0, planar_curvature
     if n.shape != mask.shape + (3,):
         raise InputError(f"normals {n.shape} and mask {mask.shape}: expected (H, W, 3) and (H, W)")
     if not mask.any():
-        return np.zeros(4)
+        return np.full(mask.shape, -1, dtype=np.int8)
     wts = cv2.GaussianBlur(mask.astype(np.float64), (0, 0), sigma)
     sm = np.stack([cv2.GaussianBlur(np.where(mask, n[..., k], 0.0), (0, 0), sigma) for k in range(3)], axis=-1)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -292,11 +293,18 @@ def surface_characteristics(normals, mask, pixel, *, sigma=2.0, planar_curvature
     k1, k2 = np.abs(H + root), np.abs(H - root)
     inner = cv2.erode(mask.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)  # derivatives need neighbours
     use = inner if inner.any() else mask
-    flat1, flat2 = k1[use] < planar_curvature, k2[use] < planar_curvature
-    planar = flat1 & flat2
-    cyl = flat1 ^ flat2
-    kk = K[use]
-    counts = np.array([planar.sum(), cyl.sum(), (~planar & ~cyl & (kk > 0)).sum(), (~planar & ~cyl & (kk <= 0)).sum()])
+    flat1, flat2 = k1 < planar_curvature, k2 < planar_curvature
+    planar, cyl = flat1 & flat2, flat1 ^ flat2
+    classes = np.where(planar, 0, np.where(cyl, 1, np.where(K > 0, 2, 3))).astype(np.int8)
+    return np.where(use, classes, -1).astype(np.int8)
+
+
+def surface_characteristics(normals, mask, pixel, *, sigma=2.0, planar_curvature=15.0):
+    """The surface characteristic distribution: ``(4,) float64`` fractions of the region's
+    pixels that are planar, cylindrical, elliptic and hyperbolic (:data:`SURFACE_CLASSES`),
+    from :func:`surface_classes`."""
+    c = surface_classes(normals, mask, pixel, sigma=sigma, planar_curvature=planar_curvature)
+    counts = np.bincount(c[c >= 0], minlength=4)[:4].astype(np.float64)
     return counts / max(counts.sum(), 1)
 
 

@@ -27,7 +27,7 @@ from scenes.transforms import axis_angle_matrix
 from vision.attitude import attitude_from_region, candidate_axes, rotation_angle_deg
 from vision.edge_distribution import DECISIVE, DISTINCT_DEG, MIN_EDGES, EdgeModels, choose_by_edges
 from vision.features import (axis_skew, canonical_axis, face_inertia, face_shape, mask_moments, mean_normal,
-                             region_pixel, shape_coverage, surface_characteristics)
+                             region_pixel, shape_coverage, surface_classes)
 
 SHAPE_BINS = 72  # the rotation rule's face shape: 5 deg bins
 A4_CANDIDATES = 3  # circular shifts of d(theta) offered to A6, best first
@@ -64,6 +64,11 @@ class RegionView:
         Mean of its surface points, metres, camera frame (NaN where it has no depth).
     surface : (4,) float64
         Its surface characteristic distribution (:func:`vision.features.surface_characteristics`).
+    needles : (M, 3) float64
+        Up to ``NEEDLE_SAMPLE`` of its unit normals, camera frame, evenly over its pixels.
+    class_centres : (4, 3) float64
+        Mean surface point of each surface characteristic class, metres, camera frame (NaN
+        for a class under ``CLASS_SHARE`` of its pixels, or without depth).
     """
 
     inertia: np.ndarray
@@ -77,6 +82,12 @@ class RegionView:
     pixel: float
     centre: np.ndarray
     surface: np.ndarray
+    needles: np.ndarray
+    class_centres: np.ndarray
+
+
+NEEDLE_SAMPLE = 128  # normals kept of a region for A2
+CLASS_SHARE = 0.1  # a surface class with less of a region's pixels has no centre (A5)
 
 
 def region_view(labels, label, normals, depth, K):
@@ -86,13 +97,27 @@ def region_view(labels, label, normals, depth, K):
     mask = np.asarray(labels) == label
     pixel = region_pixel(mask, depth, K)
     n = mean_normal(normals[mask], pixel)
+    classes = surface_classes(normals, mask, pixel)
     fi = face_inertia(mask, n, pixel)
     axis = canonical_axis(mask, n, pixel)
     return RegionView(np.array([np.sqrt(fi.area), fi.elongation]), n, axis,
                       face_shape(mask, n, pixel, bins=SHAPE_BINS, reference=0.0),
                       shape_coverage(mask, n, pixel, bins=SHAPE_BINS, reference=0.0), axis_skew(mask, n, axis), mask,
                       mask_moments(mask).centroid, float(pixel), surface_centre(mask, depth, K),
-                      surface_characteristics(normals, mask, pixel))
+                      np.bincount(classes[classes >= 0], minlength=4)[:4] / max(int((classes >= 0).sum()), 1),
+                      _needles(normals, mask), _class_centres(classes, depth, K))
+
+
+def _needles(normals, mask):
+    n = np.asarray(normals, dtype=np.float64)[np.asarray(mask)]
+    n = n[np.linspace(0, len(n) - 1, min(len(n), NEEDLE_SAMPLE)).round().astype(int)] if len(n) else n.reshape(0, 3)
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+
+
+def _class_centres(classes, depth, K):
+    total = max(int((classes >= 0).sum()), 1)
+    return np.array([surface_centre(classes == c, depth, K) if (classes == c).sum() >= CLASS_SHARE * total
+                     else np.full(3, np.nan) for c in range(4)])
 
 
 def surface_centre(mask, depth, K):
@@ -129,6 +154,10 @@ class WorkRegion:
         Mean of its surface points at the representative attitude, metres, object frame.
     surface : (4,) float64
         Its surface characteristic distribution at the representative attitude.
+    needles : (M, 3) float64
+        Its normals there (:attr:`RegionView.needles`), object frame.
+    class_centres : (4, 3) float64
+        Its surface classes' mean points there, metres, object frame (NaN where absent).
     """
 
     index: int
@@ -142,6 +171,8 @@ class WorkRegion:
     edges: EdgeModels
     centre: np.ndarray
     surface: np.ndarray
+    needles: np.ndarray
+    class_centres: np.ndarray
 
     @property
     def curved(self):
@@ -163,7 +194,10 @@ class WorkRegion:
                        EdgeModels.from_arrays(work_model[p + "edge_directions"], work_model[p + "edge_counts"],
                                               work_model[p + "edges"]),
                        np.asarray(work_model[p + "centre"], dtype=np.float64),
-                       np.asarray(work_model[p + "surface"], dtype=np.float64))
+                       np.asarray(work_model[p + "surface"], dtype=np.float64),
+                       np.asarray(work_model[p + "needles"], dtype=np.float64).reshape(-1, 3),
+                       np.where(np.asarray(work_model[p + "class_present"], dtype=np.float64).reshape(4, 1) > 0,
+                                np.asarray(work_model[p + "class_centres"], dtype=np.float64).reshape(4, 3), np.nan))
         except KeyError as e:
             raise InputError(f"work model: no {e.args[0]!r}; expected the region entries of a binpick.tree/1 "
                              "attitude") from None
@@ -272,6 +306,46 @@ def choose_by_brothers(brothers, target, candidates, regions):
     return [k for k in range(len(candidates)) if np.isfinite(s[k]) and s[k] >= best - 1e-9], tuple(s)
 
 
+A2_DECISIVE_DEG = 2.0  # A2 decides when its best beats every rival by this mean angle
+A5_DECISIVE = 0.003  # A5 decides when its best beats every rival by this many metres
+
+
+def needle_misfit(target, candidate):
+    """``float`` degrees: how far the observed normals of ``target``, turned into the object
+    frame by ``candidate``, lie from the work region's normals (the mean angle to the nearest;
+    rule A2, the extended Gaussian image compared as point sets). NaN without normals."""
+    obs, model = target.needles, candidate.region.needles
+    if not len(obs) or not len(model):
+        return float("nan")
+    cos = np.clip((obs @ candidate.R_cam_obj) @ model.T, -1.0, 1.0)  # rows: R^T n_obs . m
+    return float(np.degrees(np.arccos(cos.max(axis=1))).mean())
+
+
+def class_misfit(target, candidate):
+    """``float`` metres: how far the observed surface classes' mean points lie from where
+    ``candidate`` puts the work region's (mean over the classes both have, at least two of
+    them; rule A5, the position of the surface characteristic distribution). NaN otherwise."""
+    have = np.isfinite(target.class_centres).all(axis=1) & np.isfinite(candidate.region.class_centres).all(axis=1)
+    if have.sum() < 2 or not np.isfinite(target.centre).all():
+        return float("nan")
+    R = candidate.R_cam_obj
+    t = target.centre - R @ candidate.region.centre
+    predicted = candidate.region.class_centres[have] @ R.T + t
+    return float(np.linalg.norm(predicted - target.class_centres[have], axis=1).mean())
+
+
+def keep_by_misfit(misfits, decisive):
+    """``list`` of the indices of ``misfits`` (one per candidate) within ``decisive`` of the
+    smallest: the candidates a rule leaves (A2, A5; a half turn about a planar face's normal,
+    for one, leaves its normals where they were, so such rules narrow the set and the edges
+    choose in it). All of them when the rule knows no misfit (NaN everywhere)."""
+    m = np.asarray(misfits, dtype=np.float64)
+    if not np.isfinite(m).any():
+        return list(range(len(m)))
+    best = np.nanmin(m)
+    return [k for k in range(len(m)) if np.isfinite(m[k]) and m[k] <= best + decisive]
+
+
 def choose(edges, direction, observed, candidates):
     """:class:`vision.edge_distribution.EdgeChoice` among ``candidates`` (:func:`interpretations`)
     by their work regions' edges on the edge map (rule A6)."""
@@ -324,4 +398,6 @@ def best_attitude(scores, *, decisive=DECISIVE):
 
 CHOICE_SETTINGS = {"a4_candidates": A4_CANDIDATES, "region_slack": REGION_SLACK, "curved": CURVED,
                    "a7_turns_deg": list(A7_TURNS_DEG), "brother_reach": BROTHER_REACH, "decisive": DECISIVE,
+                   "a2_decisive_deg": A2_DECISIVE_DEG, "a5_decisive_m": A5_DECISIVE, "needle_sample": NEEDLE_SAMPLE,
+                   "class_share": CLASS_SHARE,
                    "distinct_deg": DISTINCT_DEG, "min_edges": MIN_EDGES, "l5_turns": False}

@@ -9,21 +9,28 @@ from scenes.transforms import axis_angle_matrix
 from vision.attitude import rotation_angle_deg
 from vision.edge_distribution import EdgeModels
 from vision.interpretation import (A7_TURNS_DEG, Interpretation, RegionView, WorkRegion, brother_support,
-                                   choose_by_brothers, interpretations)
+                                   choose_by_brothers, class_misfit, interpretations, keep_by_misfit, needle_misfit)
 
 NO_EDGES = EdgeModels(np.zeros((0, 3)), ())
 
 
-def work_region(index, normal, axis, centre, *, surface=(1.0, 0.0, 0.0, 0.0), size=0.02):
+NO_CLASSES = np.full((4, 3), np.nan)
+
+
+def work_region(index, normal, axis, centre, *, surface=(1.0, 0.0, 0.0, 0.0), size=0.02, needles=None,
+                class_centres=NO_CLASSES):
+    needles = np.asarray(normal, float)[None] if needles is None else np.asarray(needles, float)
     return WorkRegion(index, np.array([size, 0.3]), np.asarray(normal, float), np.asarray(axis, float), 0.0,
-                      np.ones(72), 0.5, 0.0, NO_EDGES, np.asarray(centre, float), np.asarray(surface, float))
+                      np.ones(72), 0.5, 0.0, NO_EDGES, np.asarray(centre, float), np.asarray(surface, float), needles,
+                      np.asarray(class_centres, float))
 
 
-def seen(mean_normal, axis, centre, *, size=0.02):
+def seen(mean_normal, axis, centre, *, size=0.02, needles=None, class_centres=NO_CLASSES):
     """A region view that gives its canonical axis to A4 (coverage under 0.9) and no skew."""
+    needles = np.asarray(mean_normal, float)[None] if needles is None else np.asarray(needles, float)
     return RegionView(np.array([size, 0.3]), np.asarray(mean_normal, float), float(axis), np.ones(72), 0.5, 0.0,
                       np.ones((3, 3), bool), np.array([1.0, 1.0]), 0.001, np.asarray(centre, float),
-                      np.array([1.0, 0.0, 0.0, 0.0]))
+                      np.array([1.0, 0.0, 0.0, 0.0]), needles, np.asarray(class_centres, float))
 
 
 def test_the_brother_regions_tell_the_right_end():
@@ -69,3 +76,26 @@ def test_a_work_model_without_its_region_entries_is_refused():
     with pytest.raises(InputError, match="no 'region0_inertia'"):
         WorkRegion.from_work_model({"L1": np.ones(2)}, 0)
     assert WorkRegion.all_of({"L1": np.ones(2)}) == []
+
+
+def test_a2_and_a5_measure_how_far_a_candidate_puts_the_normals_and_the_surface_classes():
+    # a face with two facets 30 deg apart (normals about the y axis), and its surface classes' points
+    model_needles = np.array([[0.0, 0.0, 1.0], [np.sin(np.radians(30)), 0.0, np.cos(np.radians(30))]])
+    classes = np.array([[0.0, 0.0, 0.0], [0.02, 0.0, 0.0], [np.nan] * 3, [np.nan] * 3])  # planar, cylindrical
+    region = work_region(0, [0, 0, 1], [1, 0, 0], [0.01, 0, 0], needles=model_needles, class_centres=classes)
+    R = np.diag([1.0, -1.0, -1.0])
+    t = np.array([0.0, 0.0, 0.85])
+    view = seen(R @ region.normal, 0.0, R @ region.centre + t, needles=model_needles @ R.T,
+                class_centres=classes @ R.T + t)
+    right = Interpretation(region, R, 0.0)
+    turned = Interpretation(region, R @ axis_angle_matrix([0, 0, 1], np.pi), np.pi)  # half a turn about z
+    assert needle_misfit(view, right) == pytest.approx(0.0, abs=1e-6)
+    # turned, the flat facet stays and the tilted one lands 60 deg from itself, 30 from the flat one
+    assert needle_misfit(view, turned) == pytest.approx(15.0, abs=1e-6)
+    assert class_misfit(view, right) == pytest.approx(0.0, abs=1e-12)
+    assert class_misfit(view, turned) == pytest.approx(0.02, abs=1e-9)  # both class points 20 mm off
+    one_class = seen(view.mean_normal, 0.0, view.centre,
+                     class_centres=np.vstack([classes[:1] @ R.T + t, NO_CLASSES[1:]]))
+    assert np.isnan(class_misfit(one_class, right))
+    assert keep_by_misfit([1.0, 1.5, 5.0, np.nan], 1.0) == [0, 1]
+    assert keep_by_misfit([np.nan, np.nan], 1.0) == [0, 1]
