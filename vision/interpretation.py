@@ -33,6 +33,7 @@ SHAPE_BINS = 72  # the rotation rule's face shape: 5 deg bins
 A4_CANDIDATES = 3  # circular shifts of d(theta) offered to A6, best first
 REGION_SLACK = 0.1  # work regions whose inertia distance is this close to the nearest's are candidates too
 CURVED = 0.5  # a work region at least this cylindrical gets A7's turns about its axis
+SPREAD_MIN = 0.01  # normals spread enough to give a cylinder's axis (WorkRegion.turn_axis)
 A7_TURNS_DEG = tuple(float(x) for x in np.arange(-40.0, 41.0, 10.0) if x != 0)  # about a cylindrical region's axis
 
 
@@ -179,6 +180,19 @@ class WorkRegion:
         """``bool``: mostly cylindrical (its mean normal then moves with the viewer)."""
         return bool(self.surface[1] >= CURVED)
 
+    @property
+    def turn_axis(self):
+        """``(3,) float64``: the line A7 turns a cylindrical region about, object frame: the
+        direction its normals are all perpendicular to (the smallest of their scatter's
+        eigenvectors), where they spread enough to tell (the middle eigenvalue at least
+        ``SPREAD_MIN`` of their total), else its canonical axis."""
+        n = self.needles
+        if len(n) >= 3:
+            evals, evecs = np.linalg.eigh(n.T @ n)
+            if evals[1] >= SPREAD_MIN * evals.sum():
+                return evecs[:, 0]
+        return self.axis
+
     @classmethod
     def from_work_model(cls, work_model, k):
         """Region ``k`` of a work model (the tree file's ``region<k>_*`` entries)."""
@@ -248,9 +262,9 @@ def interpretations(observed, regions, *, count=A4_CANDIDATES, slack=REGION_SLAC
 
     A7 (with ``turns``): a cylindrical work region's mean normal is wherever the sensor sees the
     cylinder best, so it moves with the viewer and A1 does not give the direction. For such a
-    region the candidates also turn the work model about the region's axis by
-    ``A7_TURNS_DEG`` (the normal seen is then another of the cylinder's); the brother regions
-    and the edges choose.
+    region the candidates also turn the work model about the cylinder's axis
+    (:attr:`WorkRegion.turn_axis`) by ``A7_TURNS_DEG`` (the normal seen is then another of
+    the cylinder's); the brother regions and the edges choose.
     """
     if not regions:
         raise InputError("regions: none; expected the work regions of an attitude")
@@ -267,10 +281,10 @@ def interpretations(observed, regions, *, count=A4_CANDIDATES, slack=REGION_SLAC
                     out.append(Interpretation(r, attitude_from_region(observed.mean_normal, a, r.normal, r.axis), a))
             if turns and r.curved:
                 for turn in A7_TURNS_DEG:
-                    normal = axis_angle_matrix(r.axis, np.radians(turn)) @ r.normal
+                    Q = axis_angle_matrix(r.turn_axis, np.radians(turn))
                     for a in (axes[0], axes[0] + np.pi):
-                        out.append(Interpretation(r, attitude_from_region(observed.mean_normal, a, normal, r.axis), a,
-                                                  "A7"))
+                        out.append(Interpretation(r, attitude_from_region(observed.mean_normal, a, Q @ r.normal,
+                                                                          Q @ r.axis), a, "A7"))
         except InputError:
             continue
     return out
@@ -397,7 +411,7 @@ def best_attitude(scores, *, decisive=DECISIVE):
 
 
 CHOICE_SETTINGS = {"a4_candidates": A4_CANDIDATES, "region_slack": REGION_SLACK, "curved": CURVED,
-                   "a7_turns_deg": list(A7_TURNS_DEG), "brother_reach": BROTHER_REACH, "decisive": DECISIVE,
+                   "a7_turns_deg": list(A7_TURNS_DEG), "spread_min": SPREAD_MIN, "brother_reach": BROTHER_REACH, "decisive": DECISIVE,
                    "a2_decisive_deg": A2_DECISIVE_DEG, "a5_decisive_m": A5_DECISIVE, "needle_sample": NEEDLE_SAMPLE,
                    "class_share": CLASS_SHARE,
                    "distinct_deg": DISTINCT_DEG, "min_edges": MIN_EDGES, "l5_turns": False}

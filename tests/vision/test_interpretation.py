@@ -99,3 +99,18 @@ def test_a2_and_a5_measure_how_far_a_candidate_puts_the_normals_and_the_surface_
     assert np.isnan(class_misfit(one_class, right))
     assert keep_by_misfit([1.0, 1.5, 5.0, np.nan], 1.0) == [0, 1]
     assert keep_by_misfit([np.nan, np.nan], 1.0) == [0, 1]
+
+
+def test_a7_turns_a_short_wide_cylinder_patch_about_the_cylinder_not_its_own_long_axis():
+    # a patch of a cylinder along x whose canonical axis runs across it (along y)
+    arc = np.radians(np.linspace(-40, 40, 9))
+    needles = np.stack([np.zeros_like(arc), np.sin(arc), np.cos(arc)], axis=1)
+    region = work_region(0, [0, 0, 1], [0, 1, 0], [0, 0, 0], surface=(0.0, 1.0, 0.0, 0.0), needles=needles)
+    assert abs(region.turn_axis @ [1.0, 0.0, 0.0]) == pytest.approx(1.0)
+    view = seen([0.0, 0.0, -1.0], np.pi / 2, [0, 0, 0.85])
+    a7 = [c for c in interpretations(view, [region]) if c.rule == "A7"]
+    for c, turn in zip(a7[0::2], A7_TURNS_DEG):
+        Q = axis_angle_matrix(region.turn_axis, np.radians(turn))
+        assert np.allclose(c.R_cam_obj @ (Q @ region.normal), view.mean_normal, atol=1e-9)
+        # the cylinder's axis stays where A1 + A4 put it: a turn about it, not about the patch's axis
+        assert np.isclose(abs((c.R_cam_obj @ region.turn_axis) @ (a7[0].R_cam_obj @ region.turn_axis)), 1.0)
