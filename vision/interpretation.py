@@ -411,7 +411,7 @@ def best_attitude(scores, *, decisive=DECISIVE):
 
 
 CHOICE_SETTINGS = {"a4_candidates": A4_CANDIDATES, "region_slack": REGION_SLACK, "curved": CURVED,
-                   "a7_turns_deg": list(A7_TURNS_DEG), "spread_min": SPREAD_MIN, "brother_reach": BROTHER_REACH, "decisive": DECISIVE,
-                   "a2_decisive_deg": A2_DECISIVE_DEG, "a5_decisive_m": A5_DECISIVE, "needle_sample": NEEDLE_SAMPLE,
-                   "class_share": CLASS_SHARE,
-                   "distinct_deg": DISTINCT_DEG, "min_edges": MIN_EDGES, "l5_turns": False}
+                   "a7_turns_deg": list(A7_TURNS_DEG), "spread_min": SPREAD_MIN, "brother_reach": BROTHER_REACH,
+                   "decisive": DECISIVE, "a2_decisive_deg": A2_DECISIVE_DEG, "a5_decisive_m": A5_DECISIVE,
+                   "needle_sample": NEEDLE_SAMPLE, "class_share": CLASS_SHARE, "distinct_deg": DISTINCT_DEG,
+                   "min_edges": MIN_EDGES, "l5_turns": False}
