@@ -417,9 +417,9 @@ def _cast(mi, scene, origin, dirs, *, lights=()):
     si = scene.ray_intersect(_rays(mi, origin, dirs))
     dr.eval(si.t, si.n, si.sh_frame.n, si.shape, si.prim_index)  # one kernel for everything read below
     valid = np.array(si.is_valid(), dtype=bool)
-    n = np.stack([np.array(si.sh_frame.n[k], dtype=np.float64) for k in range(3)], axis=1)
-    ng = np.stack([np.array(si.n[k], dtype=np.float64) for k in range(3)], axis=1)
-    facing = np.where(np.einsum("ij,ij->i", ng, dirs) > 0, -1.0, 1.0)[:, None]  # turn to face the ray
+    n = np.array(si.sh_frame.n).T.astype(np.float64)  # (3, N) float32 in one conversion, then (N, 3)
+    ng = np.array(si.n).T.astype(np.float64)
+    facing = np.where(_dot(ng, dirs) > 0, -1.0, 1.0)[:, None]  # turn to face the ray
     n, ng = n * facing, ng * facing
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
     registry = np.array(dr.reinterpret_array(mi.UInt32, si.shape), dtype=np.int64)
@@ -434,7 +434,7 @@ def _cast(mi, scene, origin, dirs, *, lights=()):
             if isinstance(light, np.ndarray):  # (N, 3): a distant light's direction per ray
                 ray = si.spawn_ray(mi.Vector3f(*[np.ascontiguousarray(light[:, c], dtype=np.float32) for c in range(3)]))
                 blocked = np.array(scene.ray_test(ray), dtype=bool)
-                front = (np.einsum("ij,ij->i", ng, light) > 0) & (np.einsum("ij,ij->i", n, light) > 0)
+                front = (_dot(ng, light) > 0) & (_dot(n, light) > 0)
                 lit[k] = valid & front & ~blocked
                 continue
             if light.kind == "point":
@@ -444,10 +444,15 @@ def _cast(mi, scene, origin, dirs, *, lights=()):
                 ray = si.spawn_ray(mi.Vector3f(*[float(c) for c in light.direction]))
                 to_light = np.broadcast_to(light.direction, dirs.shape)
             blocked = np.array(scene.ray_test(ray), dtype=bool)
-            front = (np.einsum("ij,ij->i", ng, to_light) > 0) & (np.einsum("ij,ij->i", n, to_light) > 0)
+            front = (_dot(ng, to_light) > 0) & (_dot(n, to_light) > 0)
             lit[k] = valid & front & ~blocked
         out["lit"] = lit
     return out
+
+
+def _dot(a, b):
+    """``(N,)``: row-wise dot products of ``(N, 3)`` arrays (faster than einsum on millions of rows)."""
+    return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
 
 
 def _rays(mi, origin, dirs):
