@@ -56,7 +56,7 @@ from vision.features import plane_angle
 
 log = logging.getLogger(__name__)
 
-COMPILER_VERSION = 17  # bump when a change to the compiler changes its trees
+COMPILER_VERSION = 18  # bump when a change to the compiler changes its trees
 JITTER_DEG = 6.0  # observations: up to this far from a direction of the range (half the 240-dome spacing)
 
 

@@ -54,6 +54,7 @@ def _errors(candidates, R, rotations):
 
 
 CHOICES = {"A6": 1, "brothers": 5, "brothers+A6": 6, "A2+A6": 7, "A5+A6": 8}  # ways to choose: their rows' column
+RULES_USED = {"A6": 1, "brothers": 1, "brothers+A6": 2, "A2+A6": 2, "A5+A6": 2}
 UP_TO_HALF = 9  # rows' column of the first up-to-a-half-turn error (A1+A4+A3's), then one per way
 
 
@@ -65,13 +66,14 @@ def kept_then_edges(kept, edges, target, candidates):
 
 def determination_rules(regions, target, obs, truths, symmetry):
     """The attitude determination of one representative attitude, measured on the observations:
-    A1 + A4 + A3, and the best adopted way to choose among the other candidates (``choice``:
-    A6 on the edges, A3 on the brother regions' positions, or the brothers then the edges;
-    module docstring); errors in degrees, up to the part's symmetries (and up to a half turn
+    A1 + A4 + A3, and the best adopted way to choose among the other candidates (``choice``,
+    one of ``CHOICES``; module docstring); errors in degrees, up to the part's symmetries (and up to a half turn
     about the target face's normal: the ambiguity a region symmetric about its centre leaves)."""
     rotations = symmetry.rotations()
-    rows = []  # per observation: errors of A1+A4+A3, of A6, up to a half turn; A6's margin; the best;
-    #            errors of the brothers' choice, and of the brothers' then the edges'
+    # per observation: errors of A1+A4+A3 (0), of A6 (1); A1+A4+A3's up to a half turn (2); A6's
+    # margin (3); the best candidate's error (4); errors of the other ways (CHOICES: 5-8); then
+    # from UP_TO_HALF, each way's error up to a half turn (A1+A4+A3 first, then CHOICES' order)
+    rows = []
     for o, R in zip(obs, truths):
         t = o.target
         candidates = interpretations(t, regions)
@@ -134,7 +136,8 @@ def determination_rules(regions, target, obs, truths, symmetry):
                           "said": f"right in {pct(f)} / {pct(c)} of the fitting / checking observations, "
                                   f"A1 + A4 + A3 alone {pct(base_fit)} / {pct(base_check)}"}
     ok = [n for n in CHOICES if measured[n]["acceptable"]]
-    best = max(ok, key=lambda n: (measured[n]["rate_fit"], measured[n]["rate_check"] or 0.0, -len(n))) if ok else None
+    best = (max(ok, key=lambda n: (measured[n]["rate_fit"], measured[n]["rate_check"], -RULES_USED[n], -len(n)))
+            if ok else None)  # ties: the fewer rules
     if best is not None:
         measured[best]["adopted"] = True
     enough = len(margins) > 0 and measured["A6"]["rate_fit"] is not None

@@ -13,15 +13,19 @@ Layout (``schema: "binpick.tree/1"``)::
                  work_model: {L1..L6: the target's features, region<k>_{inertia, normal, axis,
                  plane_angle, shape, coverage, skew}: each region of the noise-free observation,
                  region<k>_{centre, surface}: its surface points' mean (object frame) and
-                 surface characteristics, region<k>_{edge_directions, edge_counts, edges}: its
+                 surface characteristics, region<k>_{needles, class_centres, class_present}: its
+                 normals and its surface classes' mean points (object frame; absent classes
+                 zero), region<k>_{edge_directions, edge_counts, edges}: its
                  edge models (vision.edge_distribution.EdgeModels.to_arrays); read back by
                  vision.interpretation.WorkRegion},
                  observations, determination: {rules, choice (null, "A6", "brothers",
-                 "brothers+A6": how to choose among the candidates, tree.edge_rules),
+                 "brothers+A6", "A2+A6", "A5+A6": how to choose among the candidates,
+                 tree.edge_rules),
                  model_regions, model_skew, half_turn_open, model_half_turn_edges, observations,
                  A6: {adopted, rate_fit, rate_check, a3_rate_fit, a3_rate_check, margin, reason},
-                 brothers: {adopted, rate_fit, rate_check, with_edges}, error_deg_median,
-                 error_deg_p90, error_deg_median_up_to_half_turn, half_turns, half_turn_settled}}]
+                 brothers: {adopted, rate_fit, rate_check, with_edges}, A2 and A5: {adopted,
+                 rate_fit, rate_check}, error_deg_median, error_deg_median_check, error_deg_p90,
+                 error_deg_median_up_to_half_turn, half_turns, half_turn_settled}}]
     root       the classification node tree (tree.rules.Node): {kind, attitudes, rule, component,
                threshold, margin, children, reason}
     stats      {shape_groups, attitudes, classes, twins, depth, rules_adopted, ambiguous}

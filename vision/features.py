@@ -295,7 +295,8 @@ def surface_classes(normals, mask, pixel, *, sigma=2.0, planar_curvature=15.0):
     use = inner if inner.any() else mask
     flat1, flat2 = k1 < planar_curvature, k2 < planar_curvature
     planar, cyl = flat1 & flat2, flat1 ^ flat2
-    classes = np.where(planar, 0, np.where(cyl, 1, np.where(K > 0, 2, 3))).astype(np.int8)
+    curved = np.where(K > 0, 2, np.where(K <= 0, 3, -1))  # a NaN curvature is in no class
+    classes = np.where(planar, 0, np.where(cyl, 1, curved)).astype(np.int8)
     return np.where(use, classes, -1).astype(np.int8)
 
 

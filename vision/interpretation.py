@@ -352,12 +352,13 @@ def keep_by_misfit(misfits, decisive):
     """``list`` of the indices of ``misfits`` (one per candidate) within ``decisive`` of the
     smallest: the candidates a rule leaves (A2, A5; a half turn about a planar face's normal,
     for one, leaves its normals where they were, so such rules narrow the set and the edges
-    choose in it). All of them when the rule knows no misfit (NaN everywhere)."""
+    choose in it). A candidate the rule cannot measure (NaN) is kept: the rule says nothing
+    against it."""
     m = np.asarray(misfits, dtype=np.float64)
     if not np.isfinite(m).any():
         return list(range(len(m)))
     best = np.nanmin(m)
-    return [k for k in range(len(m)) if np.isfinite(m[k]) and m[k] <= best + decisive]
+    return [k for k in range(len(m)) if not np.isfinite(m[k]) or m[k] <= best + decisive]
 
 
 def choose(edges, direction, observed, candidates):

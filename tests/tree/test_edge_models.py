@@ -44,6 +44,12 @@ def test_each_top_has_its_own_half_turn_edges(step_view):
     for r in regions:
         _, gap, _ = trimesh.proximity.closest_point(viewer.part.mesh, [r.centre])
         assert gap[0] < 0.0005 and abs(r.normal @ np.array([0.0, 0.0, 1.0])) > 0.99
+        # its normals and its (planar) surface class's mean point are in the object frame too
+        mean = r.needles.mean(axis=0)
+        assert np.degrees(np.arccos(np.clip(mean @ r.normal / np.linalg.norm(mean), -1, 1))) < 3.0
+        assert np.isfinite(r.class_centres[0]).all() and np.isnan(r.class_centres[1:]).all()
+        _, gap, _ = trimesh.proximity.closest_point(viewer.part.mesh, [r.class_centres[0]])
+        assert gap[0] < 0.0005
     assert abs(regions[0].centre[2] - regions[1].centre[2]) == pytest.approx(0.015, abs=0.0005)  # the step
     assert np.allclose(EdgeModels.from_arrays(*models[0].to_arrays()).dists[0].points, models[0].dists[0].points,
                        atol=5e-7, rtol=0)  # stored to a micrometre

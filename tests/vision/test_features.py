@@ -114,3 +114,15 @@ def test_bad_feature_inputs_are_refused():
         mask_moments(np.zeros((4, 4), bool))
     with pytest.raises(InputError, match="one each"):
         egi(np.zeros((3, 3)), np.ones(2), np.eye(3))
+
+
+def test_a_nan_curvature_puts_a_pixel_in_no_surface_class():
+    from vision.features import surface_characteristics, surface_classes
+
+    normals = np.zeros((40, 40, 3))
+    normals[..., 2] = -1.0
+    normals[5, 5] = np.nan  # its smoothing spreads NaN a few pixels around it
+    mask = np.ones((40, 40), dtype=bool)
+    classes = surface_classes(normals, mask, 0.001)
+    assert classes[5, 5] == -1 and classes[30, 30] == 0
+    assert np.allclose(surface_characteristics(normals, mask, 0.001), [1.0, 0.0, 0.0, 0.0])

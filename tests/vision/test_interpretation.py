@@ -97,7 +97,7 @@ def test_a2_and_a5_measure_how_far_a_candidate_puts_the_normals_and_the_surface_
     one_class = seen(view.mean_normal, 0.0, view.centre,
                      class_centres=np.vstack([classes[:1] @ R.T + t, NO_CLASSES[1:]]))
     assert np.isnan(class_misfit(one_class, right))
-    assert keep_by_misfit([1.0, 1.5, 5.0, np.nan], 1.0) == [0, 1]
+    assert keep_by_misfit([1.0, 1.5, 5.0, np.nan], 1.0) == [0, 1, 3]  # what it cannot measure stays
     assert keep_by_misfit([np.nan, np.nan], 1.0) == [0, 1]
 
 
