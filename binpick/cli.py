@@ -352,8 +352,8 @@ def cmd_compile(args):
           f"{st['shape_groups']} shape groups, {st['attitudes']} representative attitudes in {st['classes']} "
           f"classes, depth {st['depth']}, "
           f"rules {', '.join(st['rules_adopted']) or 'none'}")
-    a6 = [f"S{a.group + 1}" for a in tree.attitudes if a.determination.get("A6", {}).get("adopted")]
-    print(f"  edge rule A6 adopted for {' '.join(a6) if a6 else 'no attitude'}")
+    chosen = [f"S{a.group + 1} {a.determination['choice']}" for a in tree.attitudes if a.determination.get("choice")]
+    print(f"  choice among the candidates adopted for {'; '.join(chosen) if chosen else 'no attitude'}")
     for group in st["ambiguous"]:
         print(f"  not separable: {' '.join(f'S{a + 1}' for a in group)} (beyond the scope of the method)")
     print(f"wrote {out}" + (f" and {args.figures}/ ({', '.join(FIGURE_FILES)})" if args.figures else ""))
