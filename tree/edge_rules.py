@@ -39,6 +39,7 @@ import numpy as np
 
 from tree.rules import RULE_NAMES, Node, best_split
 from vision.attitude import SKEW_MIN, rotation_angle_deg
+from vision.edge_distribution import decide
 from vision.interpretation import (A2_DECISIVE_DEG, A5_DECISIVE, attitude_scores, best_group, choose,
                                    choose_by_brothers, class_misfit, interpretations, keep_by_misfit, needle_misfit,
                                    rivals)
@@ -58,10 +59,11 @@ RULES_USED = {"A6": 1, "brothers": 1, "brothers+A6": 2, "A2+A6": 2, "A5+A6": 2}
 UP_TO_HALF = 9  # rows' column of the first up-to-a-half-turn error (A1+A4+A3's), then one per way
 
 
-def kept_then_edges(kept, edges, target, candidates):
+def kept_then_edges(kept, choice, candidates):
     """Index of the candidate the edges (A6) choose among those ``kept`` by an earlier rule
-    (the first of them when the edges do not decide)."""
-    return kept[choose(*edges, target, [candidates[k] for k in kept]).index]
+    (the first of them when the edges do not decide), on the supports ``choice``
+    (:func:`vision.interpretation.choose` over all the candidates) already measured."""
+    return kept[decide([choice.supports[k] for k in kept], [candidates[k].R_cam_obj for k in kept]).index]
 
 
 def determination_rules(regions, target, obs, truths, symmetry):
@@ -87,8 +89,8 @@ def determination_rules(regions, target, obs, truths, symmetry):
         others = s[rivals(candidates, right)]
         margin = s[right] - np.nanmax(others) if np.isfinite(s[right]) and np.isfinite(others).any() else np.nan
         kept, _ = choose_by_brothers(o.parts[1:], t, candidates, regions)
-        both = kept_then_edges(kept, edges, t, candidates)
-        a2, a5 = (kept_then_edges(keep_by_misfit([f(t, c) for c in candidates], tol), edges, t, candidates)
+        both = kept_then_edges(kept, choice, candidates)
+        a2, a5 = (kept_then_edges(keep_by_misfit([f(t, c) for c in candidates], tol), choice, candidates)
                   for f, tol in ((needle_misfit, A2_DECISIVE_DEG), (class_misfit, A5_DECISIVE)))
         picks = (0, choice.index, kept[0], both, a2, a5)
 

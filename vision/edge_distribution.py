@@ -305,14 +305,25 @@ def choose_by_edges(edges, direction, candidates, centroid, normal, pixel, *, de
         dist = models.nearest(np.asarray(R).T @ np.array([0.0, 0.0, -1.0]))
         supports.append(edge_support(edges, direction, dist, centroid, normal, pixel, axis)
                         if len(dist) >= min_edges else float("nan"))
+    return decide(supports, [R for _, R, _ in candidates], decisive=decisive)
+
+
+def distinct(R_a, R_b):
+    """``bool``: two candidate attitudes (R_cam_obj, (3, 3)) are more than ``DISTINCT_DEG``
+    apart, so that they are rivals rather than one attitude found twice."""
+    return bool((np.trace(np.asarray(R_a) @ np.asarray(R_b).T) - 1) / 2 < np.cos(np.radians(DISTINCT_DEG)))
+
+
+def decide(supports, rotations, *, decisive=DECISIVE):
+    """:class:`EdgeChoice` from the candidates' ``supports`` (NaN: not searched for) and their
+    attitudes ``rotations`` (R_cam_obj each): :func:`choose_by_edges`'s decision, for supports
+    already measured (a subset of the candidates is decided on the same supports)."""
     s = np.array(supports, dtype=np.float64)
     finite = np.flatnonzero(np.isfinite(s))
     if len(finite) < 2:
-        return EdgeChoice(0, tuple(supports), False)
+        return EdgeChoice(0, tuple(s.tolist()), False)
     best = int(finite[np.argmax(s[finite])])
-    cos = np.cos(np.radians(DISTINCT_DEG))
-    rivals = [k for k in range(len(s)) if (np.trace(np.asarray(candidates[k][1]) @ np.asarray(candidates[best][1]).T)
-                                           - 1) / 2 < cos]
+    rivals = [k for k in range(len(s)) if distinct(rotations[k], rotations[best])]
     decided = (bool(rivals) and bool(np.isfinite(s[rivals]).all())
                and bool(s[best] - max(s[k] for k in rivals) >= decisive))
-    return EdgeChoice(best if decided else 0, tuple(supports), decided)
+    return EdgeChoice(best if decided else 0, tuple(s.tolist()), decided)

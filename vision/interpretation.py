@@ -24,8 +24,8 @@ import numpy as np
 
 from scenes.errors import InputError
 from scenes.transforms import axis_angle_matrix
-from vision.attitude import attitude_from_region, candidate_axes, rotation_angle_deg
-from vision.edge_distribution import DECISIVE, DISTINCT_DEG, MIN_EDGES, EdgeModels, choose_by_edges
+from vision.attitude import attitude_from_region, candidate_axes
+from vision.edge_distribution import DECISIVE, DISTINCT_DEG, MIN_EDGES, EdgeModels, choose_by_edges, distinct
 from vision.features import (axis_skew, canonical_axis, face_inertia, face_shape, mask_moments, mean_normal,
                              region_pixel, shape_coverage, surface_classes)
 
@@ -293,6 +293,14 @@ def interpretations(observed, regions, *, count=A4_CANDIDATES, slack=REGION_SLAC
 BROTHER_REACH = 0.5  # a brother region matches a predicted one within this times the latter's sqrt(area)
 
 
+def placed(candidate, target, points):
+    """``(..., 3) float64``: object-frame ``points`` (metres) in the camera frame, where
+    ``candidate`` puts them: turned by its attitude and moved so that its work region's centre
+    falls on the observed ``target``'s."""
+    R = candidate.R_cam_obj
+    return np.asarray(points, dtype=np.float64) @ R.T + (target.centre - R @ candidate.region.centre)
+
+
 def brother_support(brothers, target, candidate, regions):
     """``float`` in [0, 1]: the share of the observed ``brothers`` (other :class:`RegionView` of
     the part, with centres) whose centre lies where ``candidate`` (an :class:`Interpretation`
@@ -302,9 +310,8 @@ def brother_support(brothers, target, candidate, regions):
     seen = [b.centre for b in brothers if np.isfinite(b.centre).all()]
     if not seen or not np.isfinite(target.centre).all():
         return float("nan")
-    R = candidate.R_cam_obj
-    t = target.centre - R @ candidate.region.centre
-    predicted = [(R @ r.centre + t, BROTHER_REACH * r.inertia[0]) for r in regions if r is not candidate.region]
+    predicted = [(placed(candidate, target, r.centre), BROTHER_REACH * r.inertia[0])
+                 for r in regions if r is not candidate.region]
     if not predicted:
         return 0.0
     return float(np.mean([any(np.linalg.norm(c - p) <= reach for p, reach in predicted) for c in seen]))
@@ -342,9 +349,7 @@ def class_misfit(target, candidate):
     have = np.isfinite(target.class_centres).all(axis=1) & np.isfinite(candidate.region.class_centres).all(axis=1)
     if have.sum() < 2 or not np.isfinite(target.centre).all():
         return float("nan")
-    R = candidate.R_cam_obj
-    t = target.centre - R @ candidate.region.centre
-    predicted = candidate.region.class_centres[have] @ R.T + t
+    predicted = placed(candidate, target, candidate.region.class_centres[have])
     return float(np.linalg.norm(predicted - target.class_centres[have], axis=1).mean())
 
 
@@ -371,8 +376,7 @@ def choose(edges, direction, observed, candidates):
 def rivals(candidates, k):
     """Indices of the candidates that are another attitude than candidate ``k`` (more than
     ``DISTINCT_DEG`` away)."""
-    return [j for j, c in enumerate(candidates)
-            if rotation_angle_deg(c.R_cam_obj, candidates[k].R_cam_obj) > DISTINCT_DEG]
+    return [j for j, c in enumerate(candidates) if distinct(c.R_cam_obj, candidates[k].R_cam_obj)]
 
 
 def attitude_scores(edges, direction, observed, regions_by_attitude):
