@@ -30,7 +30,7 @@ Steps (the paper's "Deriving the interpretation tree"):
    or both, whichever is measured to do best (:mod:`tree.edge_rules`).
    ``half_turn_settled`` says whether at most a quarter of the observations came out a half
    turn off, with the rules adopted;
-7. L5 on the sets the threshold rules leave ambiguous (:func:`tree.edge_rules.adopt_l5`).
+7. L5, then L7, on the sets the threshold rules leave ambiguous (:func:`tree.edge_rules.adopt_l5`).
 
 Random numbers come from ``numpy.random.default_rng([seed, attitude, sample])``: the same part,
 sensor and settings give the same tree, byte for byte.
@@ -56,7 +56,7 @@ from vision.features import plane_angle
 
 log = logging.getLogger(__name__)
 
-COMPILER_VERSION = 18  # bump when a change to the compiler changes its trees
+COMPILER_VERSION = 19  # bump when a change to the compiler changes its trees
 JITTER_DEG = 6.0  # observations: up to this far from a direction of the range (half the 240-dome spacing)
 
 
@@ -124,7 +124,7 @@ def compile_tree(part, sensor, *, samples=24, seed=0, noise=Noise(), min_margin=
     for a, obs in samples_by.items():
         classes.setdefault(class_of[a], []).extend(obs)
     root = build_classification(classes, min_margin=min_margin)
-    say("edge rule L5 for the attitudes no threshold separates")
+    say("edge rules L5 and L7 for the attitudes no threshold separates")
     root = adopt_l5(root, classes, {c: [a for a in samples_by if class_of[a] == c] for c in classes},
                     {a: WorkRegion.all_of(models[a][2]) for a in samples_by}, observed, min_margin=min_margin)
     attitudes = []

@@ -31,8 +31,12 @@ sides, each observation going to the side whose attitudes' edges explain it best
 The split that sends the most of the fitting half of the observations right (alternate
 observations) becomes a ``compare`` node when that share, and the share of the checking
 half, are at least ``L5_MIN_ACCURACY``. Each side is split again, by a threshold rule first if
-one now separates it. What nothing separates stays ambiguous, its reason saying what L5
-reached.
+one now separates it. Where L5 finds no such split, L7 is tried the same way: each attitude
+scored by the edges of only those of its candidates that put the work region's surface
+classes where they are seen (the paper's "relationship between a particular edge and a
+particular surface characteristic distribution"; it says nothing about a region with fewer
+than two surface classes). What nothing separates stays ambiguous, its reason saying what L5
+and L7 reached.
 """
 
 import numpy as np
@@ -46,7 +50,8 @@ from vision.interpretation import (A2_DECISIVE_DEG, A5_DECISIVE, attitude_scores
 
 RIGHT_DEG = 5.0  # a choice is right when within this of the best candidate's error
 A6_MIN_COUNTED = 3  # observations with a right candidate that a half needs for its rate
-L5_MIN_ACCURACY = 0.8  # L5 is adopted when right this often on both halves of the observations
+L5_MIN_ACCURACY = 0.8  # L5 (or L7) is adopted when right this often on both halves of the observations
+EDGE_RULES = {"L5": "edges", "L7": "edges placed by the surface classes"}  # tried in this order
 
 
 def _errors(candidates, R, rotations):
@@ -203,16 +208,17 @@ def adopt_l5(root, classes, members, regions, observed, *, min_margin=0.05):
     for c in ids:
         for a in members[c]:
             for i, o in enumerate(observed[a][0]):
-                scored.append((c, i % 2, attitude_scores(*o.edges(), o.target, by_attitude)))
+                scored.append((c, i % 2, attitude_scores(*o.edges(), o.target, by_attitude, rule="both")))
     return _separate(tuple(ids), root.reason, classes, members, scored, min_margin)
 
 
 L5_MAX_CLASSES = 12  # L5 tries every split of a set in two up to this many classes (2^11 splits)
 
 
-def _l5_split(ids, members, scored):
+def _l5_split(ids, members, scored, rule="L5"):
     """``(accuracy fit, accuracy check, lower, upper, margin)`` of the best split of the classes
-    ``ids`` in two by the edges, or None: the split is chosen on the fitting half of the
+    ``ids`` in two by the edges (``rule`` L5, or L7: the edges of the candidates that place the
+    surface classes right), or None: the split is chosen on the fitting half of the
     observations (the share routed to the right side) and checked on the other."""
     if len(ids) > L5_MAX_CLASSES:
         return None
@@ -225,9 +231,10 @@ def _l5_split(ids, members, scored):
             continue
         groups = [[a for c in side_a for a in members[c]], [a for c in side_b for a in members[c]]]
         right, margins = {0: [], 1: []}, []
-        for c, half, scores in scored:
+        for c, half, by_rule in scored:
             if c not in ids:
                 continue
+            scores = by_rule[rule]
             mine = 0 if c in side_a else 1
             right[half].append(best_group(scores, groups) == mine)
             own, other = (_best(scores[a] for a in groups[g]) for g in (mine, 1 - mine))
@@ -259,19 +266,22 @@ def _separate(ids, reason, classes, members, scored, min_margin):
         margin, rule, k, threshold, lower, upper = split
         return Node("split", ids, rule, k, threshold, margin,
                     tuple(_separate(side, reason, classes, members, scored, min_margin) for side in (lower, upper)))
-    l5 = _l5_split(ids, members, scored)
+    tried = {rule: _l5_split(ids, members, scored, rule) for rule in EDGE_RULES}
     names = ", ".join(f"S{a + 1}" for a in ids)
-    if l5 is not None and min(l5[:2]) >= L5_MIN_ACCURACY:
-        acc_fit, acc_check, lower, upper, margin = l5
-        said = (f"L5 (edges) sends {acc_fit:.0%} / {acc_check:.0%} of the fitting / checking observations to the "
-                f"right side ({' '.join(f'S{a + 1}' for a in lower)} | {' '.join(f'S{a + 1}' for a in upper)})")
-        return Node("compare", ids, "L5", -1, float("nan"), margin,
-                    tuple(_separate(side, reason, classes, members, scored, min_margin) for side in (lower, upper)),
-                    said)
-    best = ("no split tried" if l5 is None else
-            f"{l5[0]:.0%} / {l5[1]:.0%} of the fitting / checking observations at best")
+    for rule, found in tried.items():
+        if found is not None and min(found[:2]) >= L5_MIN_ACCURACY:
+            acc_fit, acc_check, lower, upper, margin = found
+            said = (f"{rule} ({EDGE_RULES[rule]}) sends {acc_fit:.0%} / {acc_check:.0%} of the fitting / checking "
+                    f"observations to the right side ({' '.join(f'S{a + 1}' for a in lower)} | "
+                    f"{' '.join(f'S{a + 1}' for a in upper)})")
+            return Node("compare", ids, rule, -1, float("nan"), margin,
+                        tuple(_separate(side, reason, classes, members, scored, min_margin)
+                              for side in (lower, upper)), said)
+    reached = "; ".join(f"{rule} right in " + ("no split tried" if found is None else
+                        f"{found[0]:.0%} / {found[1]:.0%} of the fitting / checking observations at best")
+                        for rule, found in tried.items())
     why = (split and f"the best threshold split ({split[1]}[{split[2]}]) has margin {split[0]:.3f}, under "
            f"{min_margin}") or "no feature varies between them"
     return Node("ambiguous", ids, margin=float("nan") if split is None else split[0],
-                reason=f"no rule separates {names}: {why}; L5 (edges) right in {best}, under "
+                reason=f"no rule separates {names}: {why}; {reached}, under "
                        f"{L5_MIN_ACCURACY:.0%} (beyond the scope of the method)")

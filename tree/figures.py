@@ -117,7 +117,8 @@ def _node_text(node, determinations):
         err = d.get("error_deg_median")
         return [f"S{a + 1}", " ".join(d["rules"]), f"error {err:.1f} deg" if err is not None else "no observation"]
     if node.kind == "compare":
-        return ["L5 edge distribution", "best-supported side", f"margin {node.margin:.2f}"]
+        what = {"L5": "L5 edge distribution", "L7": "L7 edges by surface class"}.get(node.rule, node.rule)
+        return [what, "best-supported side", f"margin {node.margin:.2f}"]
     if node.kind == "ambiguous":
         return [" ".join(f"S{a + 1}" for a in node.attitudes), "not separable"]
     k, t = node.component, node.threshold
@@ -186,4 +187,4 @@ def tree_sheet(root, *, attitudes=(), box=(150, 54), gap=(14, 36)):
             cv2.putText(img, line, (cx - bw // 2 + 5, top + 15 + 15 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1,
                         cv2.LINE_AA)
     return label(img, "interpretation tree: classification (thresholds: below -> left; "
-                      "L5: the side whose edges are found best)")
+                      "L5, L7: the side whose edges are found best)")

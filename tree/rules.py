@@ -2,7 +2,8 @@
 
 The paper leaves to a person whether a rule (L1 face inertia, L2 face shape, L3 EGI, L4 surface
 characteristics, L6 region distribution) can split a set of representative attitudes. (L5,
-the edge distribution, is tried on the sets these leave ambiguous: :mod:`tree.edge_rules`.)
+the edge distribution, and L7, the edges relative to the surface characteristics, are tried
+on the sets these leave ambiguous: :mod:`tree.edge_rules`.)
 Here it is decided from the noisy synthetic
 observations of every attitude (:mod:`tree.observe`), each observation at its own direction
 within the attitude's range, rotation about the view, and noise.
@@ -39,7 +40,7 @@ class Node:
     ----------
     kind : str
         ``split`` (a threshold on one feature component sends an observation to one of two
-        children), ``compare`` (rule L5: an observation goes to the one of its two children,
+        children), ``compare`` (rule L5 or L7: an observation goes to the one of its two children,
         each a subtree over a side of the attitudes, whose attitudes' edges explain it best by
         ``decisive``, :func:`vision.interpretation.best_group`; set by
         :func:`tree.edge_rules.adopt_l5`), ``leaf`` (one attitude) or ``ambiguous``

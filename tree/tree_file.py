@@ -127,6 +127,8 @@ class Tree:
                 children = {"split": (2,), "compare": (2,), "leaf": (0,), "ambiguous": (0,)}
                 if len(node.children) not in children.get(node.kind, ()):
                     raise ValueError(f"node of kind {node.kind!r} with {len(node.children)} children")
+                if node.kind == "compare" and node.rule not in ("L5", "L7"):
+                    raise ValueError(f"compare node with rule {node.rule!r}, not L5 or L7")
             return cls(dict(d["part"]), sensor, dict(d["noise"]), dict(d["settings"]), tuple(d["groups"]),
                        tuple(Attitude.from_dict(a) for a in d["attitudes"]), root, dict(d["stats"]))
         except InputError as e:

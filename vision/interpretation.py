@@ -12,7 +12,8 @@ recognizer (which applies them to a scene's regions), so both read a work model 
   whose face inertia is close to the observed one, and A7's turns of a cylindrical one: the
   first is the answer of A1 + A4 + A3 alone, the rest are what the edges (A6, :func:`choose`)
   and the brother regions (A3, :func:`choose_by_brothers`) choose among;
-- :func:`attitude_scores` and :func:`best_group`: L5, which attitude's edges explain a region.
+- :func:`attitude_scores` and :func:`best_group`: L5 and L7, which attitude's edges explain a
+  region (L7: the edges of the candidates that put the surface classes where they are seen).
 
 The constants that shape the candidates and the choices are recorded in a tree's settings
 (:data:`CHOICE_SETTINGS`), so a recognizer can check it applies the rules as compiled.
@@ -379,19 +380,35 @@ def rivals(candidates, k):
     return [j for j, c in enumerate(candidates) if distinct(c.R_cam_obj, candidates[k].R_cam_obj)]
 
 
-def attitude_scores(edges, direction, observed, regions_by_attitude):
-    """``dict`` attitude -> float: how well each attitude's edges explain ``observed`` (rule L5):
-    the best edge support (:func:`vision.edge_distribution.edge_support`) of any of its
-    :func:`interpretations`; NaN where none had edges to search for.
+def attitude_scores(edges, direction, observed, regions_by_attitude, *, rule="L5"):
+    """``dict`` attitude -> float: how well each attitude's edges explain ``observed``; NaN where
+    the rule cannot say.
+
+    ``rule`` ``"L5"`` (the edge distribution): the best edge support
+    (:func:`vision.edge_distribution.edge_support`) of any of the attitude's
+    :func:`interpretations`; NaN where none had edges to search for. ``"L7"`` (the edges
+    relative to the surface characteristic distribution): the best edge support among the
+    interpretations that put the work region's surface classes where they are seen
+    (:func:`class_misfit` within ``A5_DECISIVE`` of the best); NaN where the classes' positions
+    cannot be compared (fewer than two classes seen, or none in the work model). ``"both"``:
+    ``{"L5": ..., "L7": ...}`` from one edge search.
 
     ``regions_by_attitude`` maps each candidate attitude (its shape group index) to its work
     regions (:meth:`WorkRegion.all_of`)."""
-    out = {}
+    if rule not in ("L5", "L7", "both"):
+        raise InputError(f"attitude_scores: rule {rule!r} is not one of 'L5', 'L7', 'both'")
+    out = {"L5": {}, "L7": {}}
     for a, regions in regions_by_attitude.items():
         candidates = interpretations(observed, regions, turns=False)
         s = np.array(choose(edges, direction, observed, candidates).supports if candidates else [], dtype=np.float64)
-        out[a] = float(np.nanmax(s)) if np.isfinite(s).any() else float("nan")
-    return out
+        out["L5"][a] = float(np.nanmax(s)) if np.isfinite(s).any() else float("nan")
+        misfits = np.array([class_misfit(observed, c) for c in candidates], dtype=np.float64)
+        if not np.isfinite(misfits).any():
+            out["L7"][a] = float("nan")
+            continue
+        kept = [k for k in keep_by_misfit(misfits, A5_DECISIVE) if np.isfinite(misfits[k])]
+        out["L7"][a] = float(np.nanmax(s[kept])) if np.isfinite(s[kept]).any() else float("nan")
+    return out if rule == "both" else out[rule]
 
 
 def best_group(scores, groups, *, decisive=DECISIVE):
