@@ -118,6 +118,37 @@ def build_parser():
     p.add_argument("--figures", metavar="DIR", help="also draw Fig. 1c, 1d, 1f and Fig. 2 into this folder")
     p.add_argument("--out", required=True, metavar="TREE.json", help="tree file to write")
     p.set_defaults(func=cmd_compile)
+
+    p = sub.add_parser("recognize", help="recognise parts in a scene with a compiled tree",
+                       description="Compute the scene's maps from its images and calibration only, apply the "
+                                   "interpretation tree to its target regions (highest or largest first), verify "
+                                   "each answer against the depth and needle maps, and write the 6D poses with a "
+                                   "confidence, the trace through the tree and the obstacles around each part.")
+    p.add_argument("scene", metavar="SCENE_DIR", help="a scene folder written by binpick scene")
+    p.add_argument("--tree", required=True, metavar="TREE.json", help="the part's tree (binpick compile)")
+    p.add_argument("--strategy", choices=("height", "area"), default="height",
+                   help="order of the target regions: highest or largest first (default: height)")
+    p.add_argument("--targets", type=_int_at_least(1, "a positive integer"), default=None,
+                   help="try at most this many target regions (default: all)")
+    p.add_argument("--verify", choices=("none", "attitude", "all", "sweep"), default="all",
+                   help="what the depth and needle maps choose among: nothing (the tree's answer), the candidates of "
+                        "the tree's attitude, of every attitude that looks alike, or those plus turns about the "
+                        "region's normal (default: all)")
+    p.add_argument("--out", required=True, metavar="POSES.json", help="poses file to write")
+    p.set_defaults(func=cmd_recognize)
+
+    p = sub.add_parser("score", help="score poses against a scene's ground truth (BOP metrics)",
+                       description="Match the poses to the ground-truth instances as BOP does and report MSSD, "
+                                   "MSPD and VSD average recall, ADD and ADD-S recall, and per detection the "
+                                   "attitude, rotation and translation errors against the instance it came from.")
+    p.add_argument("scene", metavar="SCENE_DIR", help="a scene folder written by binpick scene")
+    p.add_argument("--poses", required=True, metavar="POSES.json", help="poses file (binpick recognize)")
+    p.add_argument("--tree", action="append", default=[], metavar="TREE.json",
+                   help="a part's tree, for the attitude diagnostics (repeatable)")
+    p.add_argument("--min-visible", type=float, default=0.1, metavar="FRACTION",
+                   help="the instances at least this visible are the targets (default: 0.1, as BOP)")
+    p.add_argument("--out", metavar="SCORES.json", help="also write every number to this file")
+    p.set_defaults(func=cmd_score)
     return parser
 
 
@@ -311,15 +342,7 @@ def cmd_compile(args):
     from tree.compile import cached_tree
     from tree.tree_file import save_tree
 
-    out = Path(args.out)
-    if out.exists() and out.is_dir():
-        raise InputError(f"--out {out}: a folder; expected the path of the tree file to write")
-    if not out.parent.exists():
-        raise InputError(f"--out {out}: folder {out.parent} does not exist; expected an existing folder")
-    import os
-
-    if not os.access(out.parent, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
-        raise InputError(f"--out {out}: not writable; expected a tree file path you may write")
+    out = _out_file(args.out, "tree")
     from scenes.files import check_output_dir
     from scenes.recipe import RigSpec, SceneRecipe
 
@@ -357,6 +380,98 @@ def cmd_compile(args):
     for group in st["ambiguous"]:
         print(f"  not separable: {' '.join(f'S{a + 1}' for a in group)} (beyond the scope of the method)")
     print(f"wrote {out}" + (f" and {args.figures}/ ({', '.join(FIGURE_FILES)})" if args.figures else ""))
+    return EXIT_OK
+
+
+def _out_file(path, what, option="--out"):
+    """``Path`` of a file to write, refused in one line unless its folder exists and is writable."""
+    import os
+
+    out = Path(path)
+    if out.exists() and out.is_dir():
+        raise InputError(f"{option} {out}: a folder; expected the path of the {what} file to write")
+    if not out.parent.exists():
+        raise InputError(f"{option} {out}: folder {out.parent} does not exist; expected an existing folder")
+    if not os.access(out.parent, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
+        raise InputError(f"{option} {out}: not writable; expected a {what} file path you may write")
+    return out
+
+
+def cmd_recognize(args):
+    from scenes.files import atomic_write_json
+    from sim.scene_folder import load_scene
+    from sim.score import poses_document
+    from tree.apparent import Sensor
+    from tree.tree_file import load_tree
+    from vision.maps import compute_maps
+    from vision.recognize import recognize
+
+    out = _out_file(args.out, "poses")
+    scene = load_scene(args.scene)
+    tree = load_tree(args.tree)
+    parts = scene.parts()
+    name = tree.part.get("name")
+    match = [p for p in parts.values() if p.mesh_hash == tree.part.get("mesh_sha256")]
+    if not match:
+        raise InputError(f"--tree {args.tree}: compiled for part {name!r}, which scene {args.scene} does not hold "
+                         f"(it holds {', '.join(sorted(parts))}); expected the tree of one of its parts")
+    tree.check(match[0], Sensor.from_rig(scene.recipe.rig, scene.quality))
+    t0 = time.perf_counter()
+    maps = compute_maps(scene.images, scene.cameras, scene.lights, scene.recipe.bin)
+    rec = recognize(maps, scene.cameras[0], tree, match[0], scene.recipe.bin, strategy=args.strategy,
+                    limit=args.targets, verify_mode=args.verify)
+    doc = poses_document(rec, args.scene, scene, tree, maps.labels, strategy=args.strategy)
+    doc["maps_seconds"] = time.perf_counter() - t0 - rec.seconds
+    atomic_write_json(out, doc)
+    print(f"recognised {len(rec.detections)} {name} in {args.scene} ({len(rec.rejections)} regions not read, "
+          f"{len(rec.bin_regions)} on the bin) in {time.perf_counter() - t0:.1f} s "
+          f"(maps {doc['maps_seconds']:.1f} s, recognition {rec.seconds:.1f} s)")
+    for d in rec.detections[:5]:
+        t = d.T_cam_obj[:3, 3] * 1e3
+        print(f"  region {d.region:3d}: S{d.attitude + 1}{' (ambiguous)' if d.ambiguous else ''} score {d.score:.2f} "
+              f"at ({t[0]:.0f}, {t[1]:.0f}, {t[2]:.0f}) mm")
+    print(f"wrote {out}")
+    return EXIT_OK
+
+
+def cmd_score(args):
+    import json
+
+    from scenes.files import atomic_write_json
+    from sim.scene_folder import load_scene
+    from sim.score import load_poses, score_scene
+    from tree.tree_file import load_tree
+
+    if not 0.0 <= args.min_visible <= 1.0:
+        raise InputError(f"--min-visible {args.min_visible}: expected a fraction from 0 to 1")
+    out = _out_file(args.out, "scores") if args.out else None
+    scene = load_scene(args.scene)
+    doc = load_poses(args.poses, args.scene)
+    trees = {}
+    for path in args.tree:
+        t = load_tree(path)
+        trees[t.part.get("name")] = t
+    scores = score_scene(scene, doc, scene.parts(), trees=trees, min_visible=args.min_visible)
+    for name, s in scores["parts"].items():
+        for key, row in s.items():
+            if not key.startswith("visible>="):
+                continue
+            if not row.get("targets"):
+                print(f"{name} ({key[len('visible>='):]} visible): no targets")
+                continue
+            print(f"{name} ({key[len('visible>='):]} visible, {row['targets']} targets, {s['estimates']} estimates): "
+                  f"AR {row['AR']:.3f} (MSSD {row['AR_MSSD']:.3f}, MSPD {row['AR_MSPD']:.3f}, VSD {row['AR_VSD']:.3f}); "
+                  f"ADD {row['ADD_recall']:.3f}, ADD-S {row['ADD-S_recall']:.3f}")
+    dets = [d for d in scores["detections"] if d.get("source_instance") is not None]
+    if dets:
+        right = [d["attitude_right"] for d in dets if "attitude_right" in d]
+        print(f"per detection ({len(dets)} from a part): correct (MSSD < 0.1 diameter) "
+              f"{sum(d['correct'] for d in dets)}; rotation error median "
+              f"{sorted(d['rotation_error_deg'] for d in dets)[len(dets) // 2]:.1f} deg"
+              + (f"; representative attitude right {sum(right)} of {len(right)}" if right else ""))
+    if out:
+        atomic_write_json(out, json.loads(json.dumps(scores, default=float)))
+        print(f"wrote {out}")
     return EXIT_OK
 
 

@@ -185,3 +185,18 @@ def make_part(mesh, *, name, source, density=DEFAULT_DENSITY, tolerances=DEFAULT
         name=name, source=source, mesh=centred, face_ids=face_ids, faces=faces, symmetry=symmetry,
         density=float(density), T_source_obj=make_transform(np.eye(3), com),
     )
+
+
+def surface_samples(mesh, count, *, seed=0):
+    """``(points, normals)``, ``(count, 3)`` each: area-weighted samples of a mesh's surface and
+    their faces' normals (the mesh's frame), the same for the same mesh, count and seed."""
+    if not isinstance(count, int) or count < 1:
+        raise InputError(f"count: {count!r}; expected a positive number of surface samples")
+    rng = np.random.default_rng(seed)
+    tri = np.asarray(mesh.triangles, dtype=np.float64)
+    area = np.asarray(mesh.area_faces, dtype=np.float64)
+    k = rng.choice(len(tri), size=count, p=area / area.sum())
+    r1, r2 = np.sqrt(rng.uniform(size=count)), rng.uniform(size=count)
+    a, b, c = tri[k, 0], tri[k, 1], tri[k, 2]
+    p = (1 - r1)[:, None] * a + (r1 * (1 - r2))[:, None] * b + (r1 * r2)[:, None] * c
+    return p, np.asarray(mesh.face_normals, dtype=np.float64)[k]

@@ -142,19 +142,46 @@ def render_scene(recipe, preset="default", *, parts=None, progress=None):
     -------
     Scene
     """
-    from sim.backend import mitsuba
     from sim.drop import drop
+
+    if parts is None:
+        parts = {pc.part: load_part(pc.part, units=pc.units, density=pc.density) for pc in recipe.parts}
+    (progress or (lambda text: None))("dropping the parts")
+    result = drop(recipe, parts=parts)
+    return render_instances(recipe, result.instances, preset, parts=parts, drop_truth=result.ground_truth(),
+                            progress=progress)
+
+
+def render_instances(recipe, instances, preset="default", *, parts=None, drop_truth=None, progress=None):
+    """Render parts at given poses (no drop): :func:`render_scene`'s second half, for a pile
+    the caller placed (a test's known pose, a pile after a pick).
+
+    Parameters
+    ----------
+    recipe : scenes.recipe.SceneRecipe
+        The bin, the rig, the parts' materials and the seed of the images.
+    instances : sequence of sim.drop.Instance
+    preset, parts, progress
+        As :func:`render_scene`.
+    drop_truth : dict, optional
+        The drop's ground truth (``T_world_bin``, ``checks``, ``instances``); by default the
+        bin at the origin and checks that say the poses were placed, not dropped.
+    """
+    from sim.backend import mitsuba
     from sim.render import Renderer, render_seed, scene_surfaces
 
     mi, variant = mitsuba()
     preset = quality(preset)
     if parts is None:
         parts = {pc.part: load_part(pc.part, units=pc.units, density=pc.density) for pc in recipe.parts}
+    unknown = sorted({i.part for i in instances} - set(parts))
+    if unknown:
+        raise InputError(f"instances: part {unknown[0]!r} is not among the recipe's parts "
+                         f"({', '.join(sorted(parts))})")
     say = progress or (lambda text: None)
-    say("dropping the parts")
-    result = drop(recipe, parts=parts)
+    placed = tuple(instances)
     cameras, lights = build_rig(recipe.rig, preset)
-    renderer = Renderer(scene_surfaces(recipe, result.instances, parts), cameras, lights, preset)
+    renderer = Renderer(scene_surfaces(recipe, placed, parts), cameras, lights, preset)
     seeds = [[render_seed(recipe.seed, c, l) for l in range(len(lights))] for c in range(len(cameras))]
     images = np.empty((len(cameras), len(lights), preset.height, preset.width), dtype=np.float32)
     for c in range(len(cameras)):
@@ -167,7 +194,7 @@ def render_scene(recipe, preset="default", *, parts=None, progress=None):
         SceneInstance(i.id, i.part, np.asarray(i.T_world_obj, dtype=np.float64),
                       np.stack([cam.T_cam_world @ i.T_world_obj for cam in cameras]),
                       np.array([t.visible_fraction[i.id] for t in truths]))
-        for i in result.instances
+        for i in placed
     )
     import drjit
 
@@ -177,7 +204,10 @@ def render_scene(recipe, preset="default", *, parts=None, progress=None):
             "max_depth": preset.max_depth, "rr_depth": _rr_depth(), "sampler": preset.sampler, "spp": preset.spp,
             "passes": preset.passes,
             "pixel_filter": "box", "seeds": seeds}
-    drop_truth = result.ground_truth()
+    if drop_truth is None:
+        drop_truth = {"T_world_bin": np.eye(4).tolist(), "instances": [i.to_dict() for i in placed],
+                      "checks": {"ok": True, "placed": True, "failures": []}}
+    drop_truth = dict(drop_truth)
     drop_truth["parts"] = {name: part.summary() for name, part in parts.items()}
     return Scene(recipe, preset, cameras, lights, images, truths, instances, drop_truth, info)
 

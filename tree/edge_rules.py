@@ -43,10 +43,8 @@ import numpy as np
 
 from tree.rules import RULE_NAMES, Node, best_split
 from vision.attitude import SKEW_MIN, rotation_angle_deg
-from vision.edge_distribution import decide
-from vision.interpretation import (A2_DECISIVE_DEG, A5_DECISIVE, attitude_scores, best_group, choose,
-                                   choose_by_brothers, class_misfit, interpretations, keep_by_misfit, needle_misfit,
-                                   rivals)
+from vision.interpretation import (attitude_scores, best_group, choose, choose_by_brothers, determine,
+                                   interpretations, rivals)
 
 RIGHT_DEG = 5.0  # a choice is right when within this of the best candidate's error
 A6_MIN_COUNTED = 3  # observations with a right candidate that a half needs for its rate
@@ -62,13 +60,6 @@ def _errors(candidates, R, rotations):
 CHOICES = {"A6": 1, "brothers": 5, "brothers+A6": 6, "A2+A6": 7, "A5+A6": 8}  # ways to choose: their rows' column
 RULES_USED = {"A6": 1, "brothers": 1, "brothers+A6": 2, "A2+A6": 2, "A5+A6": 2}
 UP_TO_HALF = 9  # rows' column of the first up-to-a-half-turn error (A1+A4+A3's), then one per way
-
-
-def kept_then_edges(kept, choice, candidates):
-    """Index of the candidate the edges (A6) choose among those ``kept`` by an earlier rule
-    (the first of them when the edges do not decide), on the supports ``choice``
-    (:func:`vision.interpretation.choose` over all the candidates) already measured."""
-    return kept[decide([choice.supports[k] for k in kept], [candidates[k].R_cam_obj for k in kept]).index]
 
 
 def determination_rules(regions, target, obs, truths, symmetry):
@@ -94,9 +85,9 @@ def determination_rules(regions, target, obs, truths, symmetry):
         others = s[rivals(candidates, right)]
         margin = s[right] - np.nanmax(others) if np.isfinite(s[right]) and np.isfinite(others).any() else np.nan
         kept, _ = choose_by_brothers(o.parts[1:], t, candidates, regions)
-        both = kept_then_edges(kept, choice, candidates)
-        a2, a5 = (kept_then_edges(keep_by_misfit([f(t, c) for c in candidates], tol), choice, candidates)
-                  for f, tol in ((needle_misfit, A2_DECISIVE_DEG), (class_misfit, A5_DECISIVE)))
+        # the recognizer's own choice (vision.interpretation.determine), on this one edge search
+        both, a2, a5 = (determine(way, candidates, edges, t, o.parts[1:], regions, choice=choice)[0]
+                        for way in ("brothers+A6", "A2+A6", "A5+A6"))
         picks = (0, choice.index, kept[0], both, a2, a5)
 
         def up_to_half_turn(k):  # the candidates come in pairs, the two ends of one axis

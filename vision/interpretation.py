@@ -26,7 +26,8 @@ import numpy as np
 from scenes.errors import InputError
 from scenes.transforms import axis_angle_matrix
 from vision.attitude import attitude_from_region, candidate_axes
-from vision.edge_distribution import DECISIVE, DISTINCT_DEG, MIN_EDGES, EdgeModels, choose_by_edges, distinct
+from vision.edge_distribution import (DECISIVE, DISTINCT_DEG, MIN_EDGES, EdgeModels, choose_by_edges, decide,
+                                     distinct)
 from vision.features import (axis_skew, canonical_axis, face_inertia, face_shape, mask_moments, mean_normal,
                              region_pixel, shape_coverage, surface_classes)
 
@@ -372,6 +373,44 @@ def choose(edges, direction, observed, candidates):
     by their work regions' edges on the edge map (rule A6)."""
     return choose_by_edges(edges, direction, [(c.region.edges, c.R_cam_obj, c.axis) for c in candidates],
                            observed.centroid, observed.mean_normal, observed.pixel)
+
+
+def kept_then_edges(kept, choice, candidates):
+    """Index of the candidate the edges (A6) choose among those ``kept`` by an earlier rule
+    (the first of them when the edges do not decide), on the supports ``choice``
+    (:func:`choose` over all the candidates) already measured."""
+    return kept[decide([choice.supports[k] for k in kept], [candidates[k].R_cam_obj for k in kept]).index]
+
+
+WAYS = (None, "A6", "brothers", "brothers+A6", "A2+A6", "A5+A6")  # how a tree chooses among the candidates
+
+
+def determine(way, candidates, edges, observed, brothers, regions, *, choice=None):
+    """``(index, how)``: the candidate of ``candidates`` that ``way`` (one of :data:`WAYS`, the
+    ``choice`` a tree adopted for the attitude, :mod:`tree.edge_rules`) chooses: None keeps
+    A1 + A4 + A3's (the first); ``A6`` the edges' choice; ``brothers`` the first of those the
+    brother regions (:class:`RegionView` with centres) support best; ``brothers+A6``, ``A2+A6``
+    and ``A5+A6`` the edges' choice among those the brothers, the normals or the surface
+    classes leave. ``edges`` is ``(edge map, direction)``; ``choice``, :func:`choose`'s answer
+    when already measured (the compiler measures every way on one edge search); ``how`` holds
+    the supports measured."""
+    if way not in WAYS:
+        raise InputError(f"choice: {way!r}; expected one of {', '.join(str(w) for w in WAYS)}")
+    if way is None:
+        return 0, {}
+    choice = choice if choice is not None else choose(*edges, observed, candidates)
+    how = {"edge_supports": [None if not np.isfinite(x) else float(x) for x in choice.supports],
+           "edges_decided": bool(choice.decided)}
+    if way == "A6":
+        return choice.index, how
+    if way in ("brothers", "brothers+A6"):
+        kept, supports = choose_by_brothers(brothers, observed, candidates, regions)
+        how["brother_supports"] = [None if not np.isfinite(x) else float(x) for x in supports]
+    else:
+        misfit, tol = (needle_misfit, A2_DECISIVE_DEG) if way == "A2+A6" else (class_misfit, A5_DECISIVE)
+        kept = keep_by_misfit([misfit(observed, c) for c in candidates], tol)
+    how["kept"] = list(kept)
+    return (kept[0] if way == "brothers" else kept_then_edges(kept, choice, candidates)), how
 
 
 def rivals(candidates, k):

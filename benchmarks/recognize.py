@@ -1,0 +1,170 @@
+"""Recognition benchmark: scenes of one built-in part each, recognised with its compiled tree
+and scored like BOP (``sim/score.py``), per part and bin.
+
+Usage::
+
+    python benchmarks/recognize.py [--parts NAME ...] [--scenes N] [--count 30] \\
+        [--bins 0.15 0.08] [--verify all] [--work DIR]
+
+Scenes are rendered at ``default`` quality into ``--work`` (kept, so a rerun only recognises
+again) with seeds 1..N; the tree of each part is compiled (cached) for the default rig. For
+each part and bin height the report pools every scene: AR (MSSD, MSPD, VSD) over the
+instances at least 0.5 visible, ADD(-S) recall, the representative attitude right (after the
+verification, and as the tree's classification gave it) for detections from instances at
+least 0.7 visible, the share of the 5 best-scored detections per scene that are correct
+(MSSD under 0.1 of the diameter against the instance their region came from), and the
+seconds to recognise every candidate region (maps apart). Writes
+``benchmarks/results/recognize.json`` and ``.md`` with the machine named.
+"""
+
+import argparse
+import logging
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from scenes.library import builtin_names, load_part  # noqa: E402
+from scenes.recipe import BinSpec, PartCount, RigSpec, SceneRecipe  # noqa: E402
+
+from benchmarks.machine import machine, write_results  # noqa: E402
+
+TOP = 5
+
+
+def scene_for(work, name, height, seed, count):
+    from sim.scene_folder import load_scene, render_scene, write_scene
+    from scenes.errors import InputError
+
+    folder = Path(work) / f"{name}-h{int(round(height * 1000))}-n{count}-s{seed}"
+    try:
+        return folder, load_scene(folder)
+    except InputError:
+        pass
+    recipe = SceneRecipe(parts=(PartCount(name, count),), seed=seed, bin=BinSpec(inner_size=(0.30, 0.20, height)))
+    t0 = time.perf_counter()
+    scene = render_scene(recipe, "default")
+    logging.info("rendered %s in %.1f s", folder.name, time.perf_counter() - t0)
+    write_scene(scene, folder)
+    return folder, load_scene(folder)
+
+
+def run(names, scenes, count, heights, verify, work):
+    from sim.score import poses_document, score_scene
+    from tree.apparent import Sensor
+    from tree.compile import cached_tree
+    from vision.maps import compute_maps
+    from vision.recognize import recognize
+
+    sensor = Sensor.from_rig(RigSpec())
+    rows = []
+    for name in names:
+        part = load_part(name)
+        tree, _ = cached_tree(part, sensor)
+        for height in heights:
+            per = {"targets": 0, "ar": [], "add": 0.0, "adds": 0.0, "attitude": [], "tree_attitude": [], "top": [],
+                   "seconds": [], "maps_seconds": [], "detections": 0, "ambiguous": 0, "kept_tree": 0}
+            for seed in range(1, scenes + 1):
+                folder, scene = scene_for(work, name, height, seed, count)
+                t0 = time.perf_counter()
+                maps = compute_maps(scene.images, scene.cameras, scene.lights, scene.recipe.bin)
+                t_maps = time.perf_counter() - t0
+                rec = recognize(maps, scene.cameras[0], tree, part, scene.recipe.bin, verify_mode=verify)
+                doc = poses_document(rec, folder, scene, tree, maps.labels, strategy="height")
+                s = score_scene(scene, doc, {name: part}, trees={name: tree})
+                row = s["parts"][name]["visible>=0.5"]
+                n = row.get("targets", 0)
+                if n:
+                    per["targets"] += n
+                    per["ar"].append((n, row["AR"], row["AR_MSSD"], row["AR_MSPD"], row["AR_VSD"]))
+                    per["add"] += n * row["ADD_recall"]
+                    per["adds"] += n * row["ADD-S_recall"]
+                dets = [d for d in s["detections"] if d.get("source_instance") is not None]
+                per["attitude"] += [d["attitude_right"] for d in dets if d["visible_fraction"] >= 0.7]
+                per["tree_attitude"] += [d["tree_attitude_right"] for d in dets if d["visible_fraction"] >= 0.7]
+                best = sorted(s["detections"], key=lambda d: -d["score"])[:TOP]
+                per["top"] += [bool(d.get("correct")) for d in best]
+                per["seconds"].append(rec.seconds)
+                per["maps_seconds"].append(t_maps)
+                per["detections"] += len(rec.detections)
+                per["ambiguous"] += sum(d.ambiguous for d in rec.detections)
+                per["kept_tree"] += sum(next((t.get("kept_tree", True) for t in d.trace if t.get("step") ==
+                                              "verification"), True) for d in rec.detections)
+                logging.info("%s h=%.2f seed %d: AR %.3f over %d targets, %d detections, %.1f s", name, height, seed,
+                             row.get("AR", float("nan")), n, len(rec.detections), rec.seconds)
+
+            def pooled(k):
+                return sum(r[0] * r[k] for r in per["ar"]) / per["targets"] if per["targets"] else None
+
+            def share(xs):
+                return sum(xs) / len(xs) if xs else None
+
+            rows.append({"part": name, "bin_height_m": height, "scenes": scenes, "parts_per_scene": count,
+                         "targets": per["targets"], "AR": pooled(1), "AR_MSSD": pooled(2), "AR_MSPD": pooled(3),
+                         "AR_VSD": pooled(4),
+                         "ADD_recall": per["add"] / per["targets"] if per["targets"] else None,
+                         "ADD-S_recall": per["adds"] / per["targets"] if per["targets"] else None,
+                         "attitude_right_visible_0.7": share(per["attitude"]), "attitude_count": len(per["attitude"]),
+                         "tree_attitude_right_visible_0.7": share(per["tree_attitude"]),
+                         "top5_correct": share(per["top"]), "detections": per["detections"],
+                         "ambiguous": per["ambiguous"], "kept_tree": per["kept_tree"],
+                         "seconds_mean": sum(per["seconds"]) / len(per["seconds"]),
+                         "seconds_max": max(per["seconds"]),
+                         "maps_seconds_mean": sum(per["maps_seconds"]) / len(per["maps_seconds"])})
+            logging.info("%s", rows[-1])
+    return rows
+
+
+def report(res):
+    m = res["machine"]
+
+    def f(x, fmt=".3f"):
+        return "-" if x is None else format(x, fmt)
+
+    lines = ["# Recognition benchmark", "",
+             f"Machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, mitsuba {m['mitsuba']}, {m['system']}.",
+             f"{res['settings']['scenes']} scenes of {res['settings']['count']} parts per part and bin (seeds 1.."
+             f"{res['settings']['scenes']}), default quality (640x480, 64 spp), the default rig (lights 40 deg from "
+             f"the vertical); bin 0.30 x 0.20 m at the heights listed (0.15 m is the default). Verification: "
+             f"`{res['settings']['verify']}`. AR and ADD(-S) over the instances at least 0.5 visible (pooled over the "
+             "scenes); attitude right over the detections from instances at least 0.7 visible (after the "
+             "verification / the tree's classification alone); top-5: the share of each scene's 5 best-scored "
+             "detections that are correct (MSSD < 0.1 diameter); time: recognising every candidate region, the "
+             "maps apart.", "",
+             "| part | bin m | targets | AR | AR MSSD | AR MSPD | AR VSD | ADD | ADD-S | attitude right (tree) | "
+             "top-5 correct | detections (kept the tree's answer) | recognition s mean / max | maps s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in res["rows"]:
+        lines.append(
+            f"| {r['part']} | {r['bin_height_m']:.2f} | {r['targets']} | {f(r['AR'])} | {f(r['AR_MSSD'])} | "
+            f"{f(r['AR_MSPD'])} | {f(r['AR_VSD'])} | {f(r['ADD_recall'])} | {f(r['ADD-S_recall'])} | "
+            f"{f(r['attitude_right_visible_0.7'], '.0%')} ({f(r['tree_attitude_right_visible_0.7'], '.0%')}) of "
+            f"{r['attitude_count']} | {f(r['top5_correct'], '.0%')} | {r['detections']} ({r['kept_tree']}) | "
+            f"{r['seconds_mean']:.1f} / {r['seconds_max']:.1f} | {r['maps_seconds_mean']:.1f} |")
+    lines += ["", "Targets (issue 6): AR >= 0.75 (visible >= 0.5); attitude >= 95% right (visible >= 0.7); top-5 >= "
+              "95% correct; <= 2 s per scene. The point-pair-feature baseline is not run yet."]
+    return "\n".join(lines) + "\n"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--parts", nargs="+", default=list(builtin_names()))
+    ap.add_argument("--scenes", type=int, default=20)
+    ap.add_argument("--count", type=int, default=30)
+    ap.add_argument("--bins", nargs="+", type=float, default=[0.15])
+    ap.add_argument("--verify", default="all", choices=("none", "attitude", "all", "sweep"))
+    ap.add_argument("--work", default=str(Path.home() / ".cache" / "binpick" / "bench-scenes"))
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
+    args = ap.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
+    rows = run(args.parts, args.scenes, args.count, args.bins, args.verify, args.work)
+    res = {"machine": machine("mitsuba", "opencv-python-headless"),
+           "settings": {"scenes": args.scenes, "count": args.count, "bins": args.bins, "verify": args.verify},
+           "rows": rows}
+    write_results(args.out, "recognize", res, report)
+
+
+if __name__ == "__main__":
+    main()

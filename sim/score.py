@@ -1,0 +1,278 @@
+"""Scoring detections against a scene's ground truth, as BOP scores them, with per-stage
+diagnostics.
+
+Per part, every estimate is compared with every ground-truth instance of that part seen by
+the camera (:mod:`sim.metrics`): MSSD and ADD through the part's symmetries, MSPD, VSD (on
+distance images of the part cast alone at each pose; the test image is the scene's exact
+ground-truth depth), and ADD-S. Recall follows BOP's matching at each threshold; the targets
+are the instances at least ``min_visible`` visible (BOP: 0.1).
+
+- ``AR_MSSD``: thresholds 0.05..0.5 of the part's diameter; ``AR_MSPD``: 5..50 px times the
+  image width over 640; ``AR_VSD``: tolerance tau 0.05..0.5 of the diameter, each at
+  thresholds 0.05..0.5, delta 15 mm; ``AR`` their mean. ``ADD``/``ADD-S`` recall: error under
+  0.1 of the diameter.
+- Per detection (``diagnostics``): the instance its region came from (the ground truth's
+  majority over the region's pixels), whether the representative attitude was right (the
+  class of the truth's viewer direction on the dome against the detection's, after the
+  verification and as the tree's classification gave it; symmetric twins are one class), the
+  rotation error (degrees, through the symmetries), the translation
+  error (mm) and the MSSD against that instance.
+
+The poses file (``binpick.poses/1``, written by :func:`poses_document`) names the scene by the
+SHA-256 of its ``scene.json``, so poses are never scored against another scene.
+"""
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+
+from scenes.errors import InputError
+from scenes.part import surface_samples
+from scenes.transforms import rotation_angle
+from sim import metrics
+
+POSES_SCHEMA = "binpick.poses/1"
+ADD_THRESHOLD = metrics.ADD_THRESHOLD
+ADD_POINTS = 1000  # surface samples for ADD and ADD-S
+
+
+def scene_digest(scene_dir):
+    """``str``: SHA-256 of a scene folder's ``scene.json`` (which holds every file's checksum)."""
+    path = Path(scene_dir) / "scene.json"
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError as exc:
+        raise InputError(f"scene {scene_dir}: scene.json cannot be read ({exc.strerror}); expected a scene "
+                         "folder written by binpick scene") from None
+
+
+def encode_mask(mask):
+    """``list`` of ``[start, length]`` runs of a boolean image's True pixels, row-major."""
+    m = np.asarray(mask, dtype=bool).ravel()
+    d = np.diff(np.concatenate([[0], m.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    return np.stack([starts, ends - starts], axis=1).tolist()
+
+
+def decode_mask(runs, shape, where="region_pixels"):
+    """The boolean image of :func:`encode_mask`'s runs."""
+    size = int(np.prod(shape))
+    m = np.zeros(size, dtype=bool)
+    try:
+        for start, length in runs:
+            start, length = int(start), int(length)
+            if start < 0 or length < 0 or start + length > size:
+                raise ValueError
+            m[start:start + length] = True
+    except (TypeError, ValueError):
+        raise InputError(f"{where}: not runs [start, length] within a {shape[1]}x{shape[0]} image") from None
+    return m.reshape(shape)
+
+
+def poses_document(recognition, scene_dir, scene, tree, labels, *, strategy):
+    """``dict``: the poses file of one scene's :class:`vision.recognize.Recognition` (``labels``:
+    the region label image the detections refer to)."""
+    cam = scene.cameras[0]
+    detections = []
+    for i, d in enumerate(recognition.detections):
+        row = d.to_dict(cam.T_world_cam)
+        row["region_pixels"] = encode_mask(labels == d.region)
+        row["obstacles"] = recognition.obstacles.get(i, [])
+        detections.append(row)
+    return {"schema": POSES_SCHEMA, "scene": str(scene_dir), "scene_sha256": scene_digest(scene_dir),
+            "camera": cam.name, "image_size": [cam.width, cam.height],
+            "tree": {"part": tree.part.get("name"), "mesh_sha256": tree.part.get("mesh_sha256"),
+                     "compiler": tree.settings.get("compiler")},
+            "strategy": strategy, "seconds": recognition.seconds,
+            "detections": detections, "rejections": [r.to_dict() for r in recognition.rejections],
+            "bin_regions": list(recognition.bin_regions)}
+
+
+def load_poses(path, scene_dir):
+    """The poses file at ``path`` for the scene folder ``scene_dir``, checked: its schema, that
+    it was made from this very scene, and every detection's pose."""
+    where = f"--poses {path}"
+    try:
+        doc = json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{where}: no such file; expected a poses file written by binpick recognize") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"{where}: cannot be read as JSON ({exc}); expected a poses file written by "
+                         "binpick recognize") from None
+    if not isinstance(doc, dict) or doc.get("schema") != POSES_SCHEMA:
+        got = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
+        raise InputError(f"{where}: schema {got!r}; expected {POSES_SCHEMA!r}")
+    if doc.get("scene_sha256") != scene_digest(scene_dir):
+        raise InputError(f"{where}: made from another scene ({doc.get('scene')!r}); expected the poses of "
+                         f"{scene_dir}")
+    dets = doc.get("detections")
+    if not isinstance(dets, list):
+        raise InputError(f"{where}: 'detections' is not a list")
+    for k, d in enumerate(dets):
+        try:
+            T = np.asarray(d["T_cam_obj"], dtype=np.float64)
+            float(d["score"])
+            str(d["part"])
+        except (KeyError, TypeError, ValueError):
+            raise InputError(f"{where}: detection {k} lacks part, score or T_cam_obj") from None
+        if T.shape != (4, 4) or not np.isfinite(T).all() or not np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3),
+                                                                             atol=1e-6):
+            raise InputError(f"{where}: detection {k}: T_cam_obj is not a finite rigid 4x4 transform")
+    return doc
+
+
+def distance_image(part, T_cam_obj, camera):
+    """``(H, W) float64``: metres from ``camera``'s centre to the part alone at ``T_cam_obj``
+    along each pixel's ray, 0 where it is not seen (rays cast only within its projected box)."""
+    from sim.render import Material, RayCaster, part_surface
+
+    T_world_obj = camera.T_world_cam @ np.asarray(T_cam_obj, dtype=np.float64)
+    out = np.zeros((camera.height, camera.width))
+    v = np.asarray(part.mesh.vertices) @ T_world_obj[:3, :3].T + T_world_obj[:3, 3]
+    uv, z = camera.project(v)
+    if (z <= 0).any():
+        return out
+    u0, v0 = np.floor(uv.min(axis=0)).astype(int) - 1
+    u1, v1 = np.ceil(uv.max(axis=0)).astype(int) + 1
+    u0, v0, u1, v1 = max(u0, 0), max(v0, 0), min(u1, camera.width - 1), min(v1, camera.height - 1)
+    if u1 < u0 or v1 < v0:
+        return out
+    origin, dirs, _ = camera.pixel_rays()
+    rows, cols = np.mgrid[v0:v1 + 1, u0:u1 + 1]
+    idx = (rows * camera.width + cols).ravel()
+    hit = RayCaster([part_surface(part, T_world_obj, 0, Material())]).cast(origin, dirs[idx])
+    flat = out.reshape(-1)
+    flat[idx[hit["valid"]]] = hit["t"][hit["valid"]]
+    return out
+
+
+def test_distance(truth_depth, camera):
+    """``(H, W) float64``: the test image's distances (ground-truth z over each ray's z per
+    metre), 0 where no surface."""
+    _, _, z_per_m = camera.pixel_rays()
+    d = np.asarray(truth_depth, dtype=np.float64) / z_per_m.reshape(camera.height, camera.width)
+    return np.nan_to_num(d, nan=0.0)
+
+
+def _viewer_class(tree, R_cam_obj, t, symmetries, dome):
+    """The classes (tree groups' ``class``) of the truth's viewer direction and of its
+    symmetric equivalents: the nearest dome direction's group."""
+    d = np.asarray(R_cam_obj).T @ (-np.asarray(t) / np.linalg.norm(t))
+    group_of = {m: g for g in tree.groups for m in g["members"]}
+    out = set()
+    for S in symmetries:
+        k = int(np.argmax(dome @ (S.T @ d)))
+        g = group_of.get(k)
+        if g is not None and g.get("class") is not None:
+            out.add(int(g["class"]))
+    return out
+
+
+def score_scene(scene, doc, parts, *, trees=None, min_visible=0.1, camera=0):
+    """``dict``: the scores of the poses file ``doc`` (:func:`load_poses`) against ``scene``
+    (sim.scene_folder.Scene); ``parts`` maps part names to scenes.part.Part; ``trees`` (part
+    name -> tree.tree_file.Tree, optional) gives the attitude diagnostics."""
+    from tree.dome import dodecahedral_dome
+
+    cam = scene.cameras[camera]
+    truth = scene.truths[camera]
+    test = test_distance(truth.depth, cam)
+    dome = dodecahedral_dome().centres
+    scale = cam.width / 640.0
+    dets = doc["detections"]
+    names = sorted({i.part for i in scene.instances} | {str(d["part"]) for d in dets})
+    out = {"camera": cam.name, "min_visible": min_visible, "parts": {}, "detections": []}
+    for name in names:
+        if name not in parts:
+            raise InputError(f"poses: detections of part {name!r}, which the scene does not hold")
+        part = parts[name]
+        sym = part.symmetry.rotations()
+        diameter = _diameter(part)
+        verts = np.asarray(part.mesh.vertices, dtype=np.float64)
+        pts, _ = surface_samples(part.mesh, ADD_POINTS)
+        gts = [i for i in scene.instances if i.part == name and i.visible_fraction[camera] > 0]
+        ests = [(k, d) for k, d in enumerate(dets) if str(d["part"]) == name]
+        E, G = len(ests), len(gts)
+        taus = np.array(metrics.THRESHOLDS) * diameter
+        err = {m: np.full((E, G), np.inf) for m in ("mssd", "mspd", "add", "adds")}
+        vsd = np.ones((len(taus), E, G))
+        gt_dist = [distance_image(part, g.T_cam_obj[camera], cam) for g in gts]
+        for e, (_, d) in enumerate(ests):
+            T = np.asarray(d["T_cam_obj"], dtype=np.float64)
+            dist = distance_image(part, T, cam)
+            for j, g in enumerate(gts):
+                Tg = g.T_cam_obj[camera]
+                args = (T[:3, :3], T[:3, 3], Tg[:3, :3], Tg[:3, 3])
+                err["mssd"][e, j] = metrics.mssd(*args, verts, sym)
+                err["mspd"][e, j] = metrics.mspd(*args, cam.K, verts, sym)
+                err["add"][e, j] = metrics.add(*args, pts, sym)
+                err["adds"][e, j] = metrics.adds(*args, pts)
+                if ((dist > 0) & (gt_dist[j] > 0)).any():
+                    vsd[:, e, j] = metrics.vsd(dist, gt_dist[j], test, taus)
+        scores = np.array([float(d["score"]) for _, d in ests])
+
+        def summary(targets):
+            if not targets:
+                return {"targets": 0}
+            ar_mssd = metrics.average_recall(err["mssd"] / diameter, scores, metrics.THRESHOLDS, targets)
+            ar_mspd = metrics.average_recall(err["mspd"] / scale, scores, metrics.MSPD_THRESHOLDS_PX, targets)
+            ar_vsd = metrics.average_recall(vsd, scores, metrics.THRESHOLDS, targets)
+            return {"targets": len(targets), "AR": float(np.mean([ar_mssd, ar_mspd, ar_vsd])), "AR_MSSD": ar_mssd,
+                    "AR_MSPD": ar_mspd, "AR_VSD": ar_vsd,
+                    "ADD_recall": metrics.recall(err["add"] / diameter, scores, ADD_THRESHOLD, targets),
+                    "ADD-S_recall": metrics.recall(err["adds"] / diameter, scores, ADD_THRESHOLD, targets)}
+
+        vis = np.array([g.visible_fraction[camera] for g in gts])
+        out["parts"][name] = {"diameter_m": diameter, "instances_seen": G, "estimates": E,
+                              **{f"visible>={v}": summary([j for j in range(G) if vis[j] >= v])
+                                 for v in sorted({min_visible, 0.5})}}
+        # per-stage diagnostics, per detection, against the instance its region came from
+        tree = (trees or {}).get(name)
+        for e, (k, d) in enumerate(ests):
+            row = {"detection": k, "part": name, "score": float(d["score"]), "region": d.get("region")}
+            src = _source(d, truth.instances, cam)
+            j = next((j for j, g in enumerate(gts) if g.id == src), None)
+            if j is None:
+                row["source_instance"] = None
+            else:
+                g = gts[j]
+                Tg, T = g.T_cam_obj[camera], np.asarray(d["T_cam_obj"], dtype=np.float64)
+                row.update({"source_instance": int(src), "visible_fraction": float(vis[j]),
+                            "rotation_error_deg": float(np.degrees(min(rotation_angle(T[:3, :3].T @ Tg[:3, :3] @ S)
+                                                                       for S in sym))),
+                            "translation_error_mm": float(np.linalg.norm(T[:3, 3] - Tg[:3, 3]) * 1e3),
+                            "mssd_mm": float(err["mssd"][e, j] * 1e3),
+                            "correct": bool(err["mssd"][e, j] < 0.1 * diameter)})
+                if tree is not None and d.get("attitude") is not None:
+                    classes = _viewer_class(tree, Tg[:3, :3], Tg[:3, 3], sym, dome)
+
+                    def class_of(group):
+                        return next((g2.get("class") for g2 in tree.groups if g2["index"] == group), None)
+
+                    row["attitude_right"] = bool(class_of(d["attitude"]) in classes)
+                    row["tree_attitude_right"] = bool(class_of(d.get("tree_attitude", d["attitude"])) in classes)
+                    row["true_classes"] = sorted(f"S{c + 1}" for c in classes)
+            out["detections"].append(row)
+    return out
+
+
+def _diameter(part):
+    """Metres: the largest distance between two of the part's vertices (BOP's diameter)."""
+    from scipy.spatial import ConvexHull
+
+    v = np.asarray(part.mesh.vertices, dtype=np.float64)
+    h = v[ConvexHull(v).vertices]
+    return float(np.sqrt(((h[:, None] - h[None]) ** 2).sum(-1)).max())
+
+
+def _source(detection, instances, cam):
+    """The ground-truth instance id most of the detection's region pixels show, or None."""
+    runs = detection.get("region_pixels")
+    if not runs:
+        return None
+    mask = decode_mask(runs, (cam.height, cam.width))
+    ids = instances[mask]
+    ids = ids[ids >= 0]
+    return int(np.bincount(ids).argmax()) if len(ids) else None

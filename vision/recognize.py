@@ -1,0 +1,680 @@
+"""Recognition: the interpretation tree applied to a scene's maps, from target regions to 6D
+poses (the paper's "Applying the interpretation tree").
+
+For each target region, in the order of the strategy (:func:`targets`: highest first, as the
+paper picks the top of the pile, or largest first):
+
+1. **Classification.** The region's features (:func:`vision.features.region_description`, with
+   the regions near it as its brothers) go down the tree's classification nodes: a threshold
+   split compares one feature with its threshold; an L5 / L7 ``compare`` node asks which side's
+   attitudes' edges explain the region best (:func:`vision.interpretation.attitude_scores`).
+   A leaf is one representative attitude (its class: symmetric twins are one). An ambiguous
+   leaf (the paper's "beyond the scope") is still read, by the attitude of the set whose edges
+   explain the region best, and the detection says so and scores lower.
+2. **Direction and rotation.** :func:`vision.interpretation.interpretations` (A1 + A4 + A3 first,
+   then the other candidates) and the choice the tree adopted for that attitude
+   (:func:`vision.interpretation.determine`).
+3. **Position** from the depth map: the work region's surface centre onto the region's
+   (:func:`vision.interpretation.placed`).
+4. **Refinement within the group** (:func:`refine`): the attitude so far is continuous (A1 takes
+   the region's mean normal, not a dome direction), but it carries the needle map's error and
+   the region centre's bias under occlusion. A point-to-plane ICP of the part's CAD surface
+   onto the region's stereo points, damped so that what the region's points do not constrain
+   (a planar face's in-plane shift and turn) stays where the rules put it, refines the
+   direction and the position. It is kept only when it fits better and stays near.
+
+Each detection carries a confidence (the share of the region's points within ``INLIER_M`` of
+the fitted surface, halved for an ambiguous class), the region, and its trace: every node
+passed with its rule, value and threshold, the candidates, the choice and the fit. A region
+that cannot be read is reported with its reason. Regions on the bin (its floor and walls,
+known from the calibration) are set aside first. Detections of one part from several of its
+regions are merged: the best scored is kept (:func:`suppress`).
+
+The world model for grasping (:func:`obstacles`): the regions around a detection that its part
+does not explain, each as the paper's dodecagonal prism from the bin floor to its top, in the
+world frame.
+"""
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from scenes.errors import InputError
+from scenes.part import surface_samples
+from scenes.transforms import axis_angle_matrix, invert_transform, make_transform
+from vision.attitude import attitude_from_region
+from vision.features import region_description
+from vision.interpretation import (WorkRegion, attitude_scores, best_group, determine, interpretations, region_view,
+                                   surface_centre)
+
+log = logging.getLogger(__name__)
+
+STRATEGIES = ("height", "area")
+BIN_TOLERANCE_M = 0.004  # a region whose median point lies this close to the bin's floor or walls is the bin
+FLOOR_TILT_DEG = 15.0  # a region facing up within this ...
+FLOOR_SHARE = 0.3  # ... with this share of its points on the floor is the floor
+FLOOR_DEPTH_SHARE = 0.5  # ... and so is one where stereo gives depth to fewer than this share of its pixels
+FLOOR_SPREAD_M = 0.02  # ... or whose heights scatter more than this (interquartile): a face is flat
+BROTHERS = 3  # the regions nearest the target (within the part's diameter) offered as its brothers
+INLIER_M = 0.002  # a region point within this of the fitted surface is explained
+ICP_ITERATIONS = 12
+ICP_MAX_SHIFT_M = 0.01  # the refinement is refused beyond this shift of the region's centre ...
+ICP_MAX_TURN_DEG = 12.0  # ... or this turn
+ICP_DAMPING = 1e-3  # Levenberg damping of the ICP's normal equations, relative to their trace
+REGION_POINTS = 1500  # region points used by the fit (evenly subsampled)
+MODEL_POINTS = 4000  # CAD surface samples for the fit
+AMBIGUOUS_PENALTY = 0.5  # without verification, an ambiguous class halves the confidence
+VERIFY_POINTS = 40000  # CAD surface samples for the predicted depth map
+VERIFY_DEPTH_M = 0.006  # predicted and measured depth agree within this (stereo is off by 2-5 mm on some parts)
+VERIFY_BEHIND_M = 0.012  # the measured surface this far behind the predicted one contradicts it
+VERIFY_NORMAL_DEG = 25.0  # ... and, where the needle map has a normal, the normals within this
+VERIFY_CONTRADICTION = 2.0  # a contradicting pixel weighs this many agreeing ones
+VERIFY_REFINED = 6  # the best-verified hypotheses refined by the fit, then verified again
+VERIFY_MODES = ("none", "attitude", "all", "sweep")
+SWEEP_DEG = 15.0  # the sweep's turns about the observed normal
+COARSE = 1.5  # the coarse check's tolerances, times the fine ones
+FIT_ITERATIONS = 6  # the fit of a hypothesis to the depth map
+FIT_GATE_M = 0.008  # ... pairs a predicted and a measured point this close in depth
+FIT_GATE_DEG = 30.0  # ... whose normals are this close
+FIT_NORMAL_WEIGHT = 0.05  # metres per radian: the fit weighs a needle's 1 deg like 0.9 mm of depth
+FIT_MAX_SHIFT_M = 0.015  # a fit that moves the part farther than this ...
+FIT_MAX_TURN_DEG = 20.0  # ... or turns it more is refused (it slid onto a neighbour)
+CONSUME_SCORE = 0.3  # a detection this well verified takes the regions it explains off the targets
+VERIFY_INERTIA = 0.5  # in "all", attitudes whose nearest work region is this close in face inertia
+
+
+@dataclass(frozen=True, eq=False)
+class Detection:
+    """One recognised part.
+
+    Attributes
+    ----------
+    part : str
+    T_cam_obj : (4, 4) float64
+        Object frame to camera 0's frame, metres.
+    score : float
+        Confidence in [0, 1].
+    region : int
+        The target region's label.
+    attitude : int
+        The representative attitude (shape group index) it was read as.
+    ambiguous : bool
+        The tree could not separate that attitude from others (the class was chosen by the
+        edges without a decisive margin).
+    trace : list of dict
+        Why: each step with its rule and values.
+    regions : tuple of int
+        The regions the detection explains (the target and the others its pose predicts).
+    tree_attitude : int
+        The attitude the tree's classification gave, before the verification (-1: same as
+        ``attitude``).
+    """
+
+    part: str
+    T_cam_obj: np.ndarray
+    score: float
+    region: int
+    attitude: int
+    ambiguous: bool
+    trace: list
+    regions: tuple = ()
+    tree_attitude: int = -1
+
+    def to_dict(self, T_world_cam=None):
+        d = {"part": self.part, "T_cam_obj": self.T_cam_obj.tolist(), "score": self.score, "region": self.region,
+             "attitude": self.attitude, "attitude_name": f"S{self.attitude + 1}", "ambiguous": self.ambiguous,
+             "tree_attitude": self.attitude if self.tree_attitude < 0 else self.tree_attitude,
+             "regions": list(self.regions), "trace": self.trace}
+        if T_world_cam is not None:
+            d["T_world_obj"] = (np.asarray(T_world_cam) @ self.T_cam_obj).tolist()
+        return d
+
+
+@dataclass(frozen=True, eq=False)
+class Rejection:
+    """A target region that was not read, and why."""
+
+    region: int
+    reason: str
+    trace: list = field(default_factory=list)
+
+    def to_dict(self):
+        return {"region": self.region, "reason": self.reason, "trace": self.trace}
+
+
+@dataclass(frozen=True, eq=False)
+class Recognition:
+    """What :func:`recognize` found in one scene.
+
+    Attributes
+    ----------
+    detections : tuple of Detection
+        Best score first, one per part found.
+    rejections : tuple of Rejection
+        Regions not read (and detections merged into a better one).
+    bin_regions : tuple of int
+        Regions set aside as the bin.
+    obstacles : dict of int -> list of dict
+        Per detection (its index), the world model's prisms (:func:`obstacles`).
+    seconds : float
+    """
+
+    detections: tuple
+    rejections: tuple
+    bin_regions: tuple
+    obstacles: dict
+    seconds: float
+
+
+class Model:
+    """What recognition needs of a tree and its part: the work regions of every attitude, the
+    attitudes of every class, and the part's surface samples for the fit."""
+
+    def __init__(self, tree, part):
+        from tree.dome import dodecahedral_dome
+
+        if part.mesh_hash != tree.part.get("mesh_sha256"):
+            raise InputError(f"tree: compiled for part {tree.part.get('name')!r} "
+                             f"(mesh {str(tree.part.get('mesh_sha256'))[:12]}), not {part.name!r} "
+                             f"(mesh {part.mesh_hash[:12]}); compile it for this part")
+        self.tree, self.part = tree, part
+        self.regions = {a.group: WorkRegion.all_of(a.work_model) for a in tree.attitudes}
+        self.members = {}
+        for g in tree.groups:
+            if g.get("class") is not None and g["index"] in self.regions:
+                self.members.setdefault(int(g["class"]), []).append(int(g["index"]))
+        self.egi = dodecahedral_dome().centres
+        self.diameter = float(np.linalg.norm(part.mesh.extents))
+        self.points, self.normals = surface_samples(part.mesh, MODEL_POINTS)
+        self.dense_points, self.dense_normals = surface_samples(part.mesh, VERIFY_POINTS, seed=1)
+        self.symmetries = part.symmetry.rotations()
+
+    def attitudes_of(self, classes):
+        return [a for c in classes for a in self.members.get(c, [])]
+
+
+def region_points(mask, depth, K, *, limit=REGION_POINTS):
+    """``(N, 3)`` camera-frame points of the pixels of ``mask`` with a depth (evenly
+    subsampled to ``limit``)."""
+    v, u = np.nonzero(np.asarray(mask) & np.isfinite(depth))
+    if len(u) > limit:
+        keep = np.linspace(0, len(u) - 1, limit).round().astype(int)
+        v, u = v[keep], u[keep]
+    z = np.asarray(depth, dtype=np.float64)[v, u]
+    rays = np.stack([u, v, np.ones(len(u))], axis=1) @ np.linalg.inv(np.asarray(K, dtype=np.float64)).T
+    return rays * z[:, None]
+
+
+def bin_regions(maps, camera, bin_spec):
+    """Labels of the regions that are the bin, from the calibration: the bin's floor is the
+    world's z = 0 and its inside the box of ``bin_spec.inner_size`` about the world origin. A
+    region is the bin when the median of its points (stereo on the bare floor is sparse and
+    noisy, so the median) lies within :data:`BIN_TOLERANCE_M` of the floor or a wall, or
+    outside the inside (the walls' tops, the ground around), or when it faces up and
+    :data:`FLOOR_SHARE` of its points lie that close to the floor, or stereo fails on most of
+    it, or its heights scatter (the bare floor has no texture for stereo; a part's face is
+    textured by its shading and flat)."""
+    lx, ly, _ = bin_spec.inner_size
+    T = camera.T_world_cam
+    out = []
+    for r in maps.regions:
+        mask = maps.labels == r.label
+        p = region_points(mask, maps.depth, camera.K, limit=600)
+        level = (T[:3, :3] @ r.mean_normal)[2] >= np.cos(np.radians(FLOOR_TILT_DEG))
+        if level and np.isfinite(maps.depth[mask]).mean() < FLOOR_DEPTH_SHARE:
+            out.append(r.label)  # a level region where stereo mostly fails: the bare floor
+            continue
+        if len(p) < 10:
+            continue
+        w = p @ T[:3, :3].T + T[:3, 3]
+        x, y, z = np.median(w, axis=0)
+        tol = BIN_TOLERANCE_M
+        if (abs(z) <= tol or abs(abs(x) - lx / 2) <= tol or abs(abs(y) - ly / 2) <= tol
+                or abs(x) > lx / 2 + tol or abs(y) > ly / 2 + tol
+                or (level and (np.mean(np.abs(w[:, 2]) <= tol) >= FLOOR_SHARE
+                               or np.subtract(*np.percentile(w[:, 2], [75, 25])) > FLOOR_SPREAD_M))):
+            out.append(r.label)
+    return out
+
+
+def targets(maps, camera, candidates, strategy="height"):
+    """The region labels of ``candidates`` in the order they are tried: ``height`` (the highest
+    mean point above the bin floor first, the paper's "top of the pile") or ``area`` (the
+    largest first)."""
+    if strategy not in STRATEGIES:
+        raise InputError(f"strategy: {strategy!r}; expected one of {', '.join(STRATEGIES)}")
+    by_label = {r.label: r for r in maps.regions}
+    if strategy == "area":
+        return sorted(candidates, key=lambda k: (-by_label[k].area, k))
+    T = camera.T_world_cam
+    height = {}
+    for k in candidates:
+        c = surface_centre(maps.labels == k, maps.depth, camera.K)
+        height[k] = float((T[:3, :3] @ c + T[:3, 3])[2]) if np.isfinite(c).all() else -np.inf
+    return sorted(candidates, key=lambda k: (-height[k], k))
+
+
+def classify(model, features, edges, view):
+    """``(attitude, ambiguous, trace)``: the representative attitude the tree reads the region as
+    (module docstring, step 1)."""
+    node, trace = model.tree.root, []
+    while node.kind in ("split", "compare"):
+        if node.kind == "split":
+            x = float(np.asarray(features[node.rule], dtype=np.float64)[node.component])
+            child = node.route(features)
+            trace.append({"node": "split", "rule": node.rule, "component": node.component, "value": x,
+                          "threshold": node.threshold, "went": "below" if x < node.threshold else "above"})
+            node = child
+            continue
+        groups = [model.attitudes_of(c.attitudes) for c in node.children]
+        scores = attitude_scores(*edges, view, {a: model.regions[a] for g in groups for a in g}, rule=node.rule)
+        k = best_group(scores, groups)
+        trace.append({"node": "compare", "rule": node.rule, "scores": {f"S{a + 1}": scores[a] for a in scores},
+                      "went": None if k is None else f"side {k}"})
+        if k is None:  # undecided: both sides stay
+            return _by_edges(model, node.attitudes, edges, view, trace)
+        node = node.children[k]
+    if node.kind == "leaf":
+        attitudes = model.attitudes_of(node.attitudes)
+        trace.append({"node": "leaf", "attitudes": [f"S{a + 1}" for a in attitudes]})
+        return attitudes[0], False, trace
+    trace.append({"node": "ambiguous", "attitudes": [f"S{a + 1}" for a in model.attitudes_of(node.attitudes)],
+                  "reason": node.reason})
+    return _by_edges(model, node.attitudes, edges, view, trace)
+
+
+def _by_edges(model, classes, edges, view, trace):
+    """The attitude of ``classes`` whose edges explain the region best (L5), not decisive."""
+    attitudes = model.attitudes_of(classes)
+    scores = attitude_scores(*edges, view, {a: model.regions[a] for a in attitudes})
+    finite = [a for a in attitudes if np.isfinite(scores[a])]
+    best = max(finite, key=lambda a: (scores[a], -a)) if finite else attitudes[0]
+    trace.append({"node": "guess", "rule": "L5", "scores": {f"S{a + 1}": scores[a] for a in attitudes},
+                  "chose": f"S{best + 1}"})
+    return best, True, trace
+
+
+def refine(T_cam_obj, observed, model_points, model_normals, *, iterations=ICP_ITERATIONS):
+    """``(T_cam_obj, info)``: the pose after a damped point-to-plane ICP of the model surface
+    (object-frame samples and normals) onto the ``observed`` camera-frame points (module
+    docstring, step 4). ``info``: the RMS before and after, the shift and turn it made, and
+    whether it was kept."""
+    T0 = np.asarray(T_cam_obj, dtype=np.float64)
+    if len(observed) < 10:
+        return T0, {"kept": False, "reason": "fewer than 10 region points with depth"}
+
+    def residuals(T):
+        q = model_points @ T[:3, :3].T + T[:3, 3]
+        n = model_normals @ T[:3, :3].T
+        facing = (n * q).sum(axis=1) < 0  # seen from the camera at the origin
+        if facing.sum() < 10:
+            return None
+        q, n = q[facing], n[facing]
+        d, j = cKDTree(q).query(observed)
+        return q[j], n[j], d
+
+    T, first = T0.copy(), None
+    for _ in range(iterations):
+        r = residuals(T)
+        if r is None:
+            break
+        q, n, d = r
+        if first is None:
+            first = float(np.sqrt(np.mean(np.minimum(d, 3 * INLIER_M) ** 2)))
+        keep = d <= max(3 * INLIER_M, 2.5 * float(np.median(d)))
+        q, n, p = q[keep], n[keep], observed[keep]
+        if len(p) < 10:
+            break
+        # minimise sum (n . (dR q + dt - p))^2 over a small turn w (dR = I + [w]x) and shift dt,
+        # the model moving onto the points: row [q x n, n], target n . (p - q)
+        A = np.hstack([np.cross(q, n), n])
+        b = (n * (p - q)).sum(axis=1)
+        H = A.T @ A
+        x = np.linalg.solve(H + ICP_DAMPING * np.trace(H) / 6 * np.eye(6), A.T @ b)
+        w, dt = x[:3], x[3:]
+        angle = np.linalg.norm(w)
+        dR = axis_angle_matrix(w / angle, angle) if angle > 1e-12 else np.eye(3)
+        T = make_transform(dR, dt) @ T
+        if angle < 1e-5 and np.linalg.norm(dt) < 1e-6:
+            break
+    r = residuals(T)
+    if r is None or first is None:
+        return T0, {"kept": False, "reason": "no model surface faces the camera"}
+    last = float(np.sqrt(np.mean(np.minimum(r[2], 3 * INLIER_M) ** 2)))
+    centre = observed.mean(axis=0)
+    moved = invert_transform(T0) @ np.append(centre, 1.0)
+    shift = float(np.linalg.norm((T @ moved)[:3] - centre))
+    turn = float(np.degrees(np.arccos(np.clip((np.trace(T[:3, :3] @ T0[:3, :3].T) - 1) / 2, -1, 1))))
+    kept = bool(last < first and shift <= ICP_MAX_SHIFT_M and turn <= ICP_MAX_TURN_DEG)
+    info = {"kept": kept, "rms_before_m": first, "rms_after_m": last, "shift_m": shift, "turn_deg": turn}
+    return (T if kept else T0), info
+
+
+def explained(T_cam_obj, points, model_points, model_normals):
+    """``float`` in [0, 1]: the share of the camera-frame ``points`` within :data:`INLIER_M` of
+    the model surface at ``T_cam_obj``."""
+    if not len(points):
+        return 0.0
+    q = model_points @ T_cam_obj[:3, :3].T + T_cam_obj[:3, 3]
+    n = model_normals @ T_cam_obj[:3, :3].T
+    d, j = cKDTree(q).query(points)
+    plane = np.abs(((points - q[j]) * n[j]).sum(axis=1))
+    return float(np.mean((plane <= INLIER_M) & (d <= 3 * INLIER_M + 0.003)))
+
+
+class DepthCheck:
+    """Verification of a pose against the measured maps: the part's predicted depth map (its
+    CAD surface samples facing the camera, nearest per pixel) compared with the stereo depth
+    map, and its normals with the needle map.
+
+    Per predicted pixel with a measured depth: it *agrees* when the depths are within
+    :data:`VERIFY_DEPTH_M` and the normals within :data:`VERIFY_NORMAL_DEG` where the needle
+    map has one; it *contradicts* when the measured surface lies :data:`VERIFY_BEHIND_M`
+    farther (the sensor sees through where the part would be) or the normals disagree; a
+    nearer measured surface occludes it and says nothing. The coarse check (for hypotheses not
+    yet fitted) uses a quarter of the samples and :data:`COARSE` times the tolerances.
+    """
+
+    def __init__(self, model, maps, camera):
+        self.K = np.asarray(camera.K, dtype=np.float64)
+        self.shape = maps.depth.shape
+        self.depth = np.asarray(maps.depth, dtype=np.float64).ravel()
+        n = maps.needles[0]
+        self.normals = np.asarray(n.normals, dtype=np.float64).reshape(-1, 3)
+        self.solved = np.asarray(n.solved, dtype=bool).ravel()
+        self.points, self.point_normals = model.dense_points, model.dense_normals
+
+    def predict(self, T, *, coarse=False):
+        """``(pixels, z, normals)``: the predicted depth map at pose ``T`` (flat pixel indices)."""
+        step = 4 if coarse else 1
+        q = self.points[::step] @ T[:3, :3].T + T[:3, 3]
+        n = self.point_normals[::step] @ T[:3, :3].T
+        keep = ((n * q).sum(axis=1) < 0) & (q[:, 2] > 1e-3)
+        q, n = q[keep], n[keep]
+        uv = q @ self.K.T
+        u = np.rint(uv[:, 0] / uv[:, 2]).astype(np.int64)
+        v = np.rint(uv[:, 1] / uv[:, 2]).astype(np.int64)
+        h, w = self.shape
+        inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        pix, z, n = v[inside] * w + u[inside], q[inside, 2], n[inside]
+        order = np.lexsort((z, pix))  # per pixel, the nearest sample first
+        pix, z, n = pix[order], z[order], n[order]
+        first = np.concatenate([[True], pix[1:] != pix[:-1]]) if len(pix) else np.zeros(0, dtype=bool)
+        return pix[first], z[first], n[first]
+
+    def score(self, T, region, *, coarse=False):
+        """``dict``: the verification of pose ``T`` for the target ``region`` (flat pixel indices,
+        sorted): ``score`` = (agreeing less :data:`VERIFY_CONTRADICTION` times contradicting
+        pixels) over the predicted pixels, times the share of the region's pixels it covers
+        with agreement; 0 at worst."""
+        pix, z, n = self.predict(T, coarse=coarse)
+        predicted = len(pix)
+        zm = self.depth[pix]
+        have = np.isfinite(zm)
+        pix, z, n, zm = pix[have], z[have], n[have], zm[have]
+        k = COARSE if coarse else 1.0
+        close = np.abs(zm - z) <= k * VERIFY_DEPTH_M
+        normal_ok = ~self.solved[pix] | ((self.normals[pix] * n).sum(axis=1) >= np.cos(np.radians(k * VERIFY_NORMAL_DEG)))
+        agree = close & normal_ok
+        contra = (zm > z + k * VERIFY_BEHIND_M) | (close & ~normal_ok)
+        hit = np.zeros(self.depth.shape, dtype=bool)
+        hit[pix[agree]] = True
+        covered = float(hit[region].mean()) if len(region) else 0.0
+        if coarse:  # a quarter of the samples leave gaps: count a region pixel next to an agreeing one
+            covered = min(1.0, covered * 4 / (1 + 3 * covered)) if covered < 1 else 1.0
+        base = (int(agree.sum()) - VERIFY_CONTRADICTION * int(contra.sum())) / max(predicted, 1)
+        return {"score": float(max(base, 0.0) * covered), "agree": int(agree.sum()), "contradict": int(contra.sum()),
+                "predicted": predicted, "region_covered": covered, "agreeing_pixels": pix[agree]}
+
+
+    def fit(self, T, *, iterations=FIT_ITERATIONS, coarse=True):
+        """``T`` moved onto the measured depth map: a point-to-plane ICP whose pairs are the
+        predicted pixels and the measured points in the same pixels (projective association),
+        gated at :data:`FIT_GATE_M` and the normals' :data:`FIT_GATE_DEG`, damped as
+        :func:`refine`; all the part's visible faces take part, not the target region's only.
+        Where the needle map has a normal, the predicted normal is also pulled onto it
+        (:data:`FIT_NORMAL_WEIGHT`): photometric stereo gives orientation better than stereo
+        depth, which is off by millimetres on some faces.
+        A fit that moves the part more than :data:`FIT_MAX_SHIFT_M` or :data:`FIT_MAX_TURN_DEG`
+        is refused (``T`` comes back unchanged)."""
+        Kinv = np.linalg.inv(self.K)
+        h, w = self.shape
+        T0 = np.asarray(T, dtype=np.float64)
+        T = T0.copy()
+        for _ in range(iterations):
+            pix, z, n = self.predict(T, coarse=coarse)
+            zm = self.depth[pix]
+            ok = np.isfinite(zm) & (np.abs(zm - z) <= FIT_GATE_M)
+            ok &= ~self.solved[pix] | ((self.normals[pix] * n).sum(axis=1) >= np.cos(np.radians(FIT_GATE_DEG)))
+            if ok.sum() < 20:
+                break
+            pix, z, n, zm = pix[ok], z[ok], n[ok], zm[ok]
+            uv1 = np.stack([pix % w, pix // w, np.ones(len(pix))], axis=1).astype(np.float64)
+            rays = uv1 @ Kinv.T
+            p, q = rays * zm[:, None], rays * z[:, None]
+            A = np.hstack([np.cross(q, n), n])
+            b = (n * (p - q)).sum(axis=1)
+            # the needle map's normals where it has them: n_obs - n = w x n (a turn only)
+            s = self.solved[pix]
+            if s.any():
+                ns, no = n[s], self.normals[pix[s]]
+                An = np.zeros((3 * len(ns), 6))
+                An[:, :3] = -FIT_NORMAL_WEIGHT * np.stack([_skew(v) for v in ns]).reshape(-1, 3)
+                A = np.vstack([A, An])
+                b = np.concatenate([b, FIT_NORMAL_WEIGHT * (no - ns).ravel()])
+            H = A.T @ A
+            x = np.linalg.solve(H + ICP_DAMPING * np.trace(H) / 6 * np.eye(6), A.T @ b)
+            angle = float(np.linalg.norm(x[:3]))
+            dR = axis_angle_matrix(x[:3] / angle, angle) if angle > 1e-12 else np.eye(3)
+            T = make_transform(dR, x[3:]) @ T
+            if angle < 1e-4 and np.linalg.norm(x[3:]) < 1e-5:
+                break
+        moved = np.linalg.norm(T[:3, 3] - T0[:3, 3])
+        turned = np.degrees(np.arccos(np.clip((np.trace(T[:3, :3] @ T0[:3, :3].T) - 1) / 2, -1, 1)))
+        return T if moved <= FIT_MAX_SHIFT_M and turned <= FIT_MAX_TURN_DEG else T0
+
+
+def _skew(v):
+    """``(3, 3)``: the cross-product matrix of ``v`` (``_skew(v) @ u == v x u``)."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def _distinct_poses(poses, *, degrees=3.0, metres=0.003):
+    """Indices of ``poses`` ((4, 4) each) with near repeats (within the turn and shift) left out."""
+    keep = []
+    for k, T in enumerate(poses):
+        if not any(np.degrees(np.arccos(np.clip((np.trace(T[:3, :3] @ poses[j][:3, :3].T) - 1) / 2, -1, 1)))
+                   <= degrees and np.linalg.norm(T[:3, 3] - poses[j][:3, 3]) <= metres for j in keep):
+            keep.append(k)
+    return keep
+
+
+def hypotheses(model, view, first, attitude, mode):
+    """``(hypotheses, attitudes)``: the poses verification chooses among, each ``(T, attitude,
+    rule)``, the tree's answer ``first`` first (module docstring, step 5)."""
+    hyps = [(first, attitude, "tree")]
+    if mode == "attitude":
+        attitudes = [attitude]
+    else:
+        attitudes = [a for a in sorted(model.regions) if a == attitude or min(
+            abs(view.inertia[0] - r.inertia[0]) / r.inertia[0] + abs(view.inertia[1] - r.inertia[1])
+            for r in model.regions[a]) <= VERIFY_INERTIA]
+    for a in attitudes:
+        for c in interpretations(view, model.regions[a]):
+            hyps.append((make_transform(c.R_cam_obj, view.centre - c.R_cam_obj @ c.region.centre), a, c.rule))
+    if mode == "sweep":  # every work region, turned about the observed normal
+        for a in attitudes:
+            for r in model.regions[a]:
+                for angle in np.radians(np.arange(0.0, 360.0, SWEEP_DEG)):
+                    try:
+                        R = attitude_from_region(view.mean_normal, angle, r.normal, r.axis)
+                    except InputError:
+                        break
+                    hyps.append((make_transform(R, view.centre - R @ r.centre), a, "sweep"))
+    keep = _distinct_poses([h[0] for h in hyps])
+    return [hyps[k] for k in keep], attitudes
+
+
+def verify(model, check, view, region, first, attitude, *, mode="all", points=None):
+    """``(T, attitude, check, info)``: the pose the maps support best among the
+    :func:`hypotheses`: all are checked coarsely, the best :data:`VERIFY_REFINED` are refined on
+    the region's ``points`` (:func:`refine`) and checked again (:class:`DepthCheck`)."""
+    hyps, attitudes = hypotheses(model, view, first, attitude, mode)
+    fitted = [check.fit(T) for T, _, _ in hyps]
+    scored = sorted(((check.score(T, region, coarse=True)["score"], k) for k, T in enumerate(fitted)),
+                    key=lambda x: (-x[0], x[1]))
+    best = None
+    for s0, k in scored[:VERIFY_REFINED]:
+        _, a, rule = hyps[k]
+        T = check.fit(fitted[k], coarse=False)
+        v = check.score(T, region)
+        if best is None or v["score"] > best[0]["score"]:
+            best = (v, T, a, k, rule)
+    v, T, a, k, rule = best
+    info = {"mode": mode, "hypotheses": len(hyps), "attitudes": [f"S{x + 1}" for x in attitudes],
+            "tree_coarse_score": next(s for s, j in scored if j == 0), "chosen_hypothesis": k, "chosen_rule": rule,
+            "chosen_attitude": f"S{a + 1}", "kept_tree": bool(k == 0), "score": v["score"], "agree": v["agree"],
+            "contradict": v["contradict"], "region_covered": v["region_covered"]}
+    return T, a, v, info
+
+
+def read_region(model, maps, camera, label, brothers, *, check=None, mode="all"):
+    """:class:`Detection` or :class:`Rejection` of one target region (module docstring)."""
+    K = camera.K
+    mask = maps.labels == label
+    normals = maps.needles[0].normals
+    if not np.isfinite(maps.depth[mask]).any():
+        return Rejection(label, "no depth on the region: its size and position are unknown")
+    by_label = {r.label: r for r in maps.regions}
+    edges = (maps.edges.edges, maps.edges.direction)
+    try:
+        features = region_description(maps.labels, [by_label[label]] + [by_label[b] for b in brothers], label,
+                                      normals, maps.depth, K, model.egi)
+        view = region_view(maps.labels, label, normals, maps.depth, K)
+    except InputError as e:
+        return Rejection(label, f"its features cannot be measured ({e})")
+    attitude, ambiguous, trace = classify(model, features, edges, view)
+    regions = model.regions[attitude]
+    candidates = interpretations(view, regions)
+    if not candidates:
+        return Rejection(label, f"read as S{attitude + 1}, but no work region of it gives an attitude for this "
+                                "region (its axis along its normal)", trace)
+    brother_views = [region_view(maps.labels, b, normals, maps.depth, K) for b in brothers]
+    way = model.tree.attitude(attitude).determination.get("choice")
+    k, how = determine(way, candidates, edges, view, brother_views, regions)
+    c = candidates[k]
+    T = make_transform(c.R_cam_obj, view.centre - c.R_cam_obj @ c.region.centre)
+    trace.append({"step": "determination", "candidates": len(candidates), "way": way or "A1+A4+A3",
+                  "chosen": k, "work_region": c.region.index, "rule": c.rule, **how})
+    points = region_points(mask, maps.depth, K)
+    if mode == "none" or check is None:
+        T, fit = refine(T, points, model.points, model.normals)
+        trace.append({"step": "refinement", **fit})
+        score = explained(T, points, model.points, model.normals) * (AMBIGUOUS_PENALTY if ambiguous else 1.0)
+        return Detection(model.part.name, T, float(score), int(label), int(attitude), bool(ambiguous), trace,
+                         (int(label),))
+    region = np.flatnonzero(mask.ravel())
+    T, final, v, info = verify(model, check, view, region, T, attitude, mode=mode, points=points)
+    trace.append({"step": "verification", **info})
+    explained_labels = np.unique(maps.labels.ravel()[v["agreeing_pixels"]])
+    ours = [int(b) for b in explained_labels if b > 0 and b != label
+            and np.isin(np.flatnonzero(maps.labels.ravel() == b), v["agreeing_pixels"]).mean() >= 0.5]
+    return Detection(model.part.name, T, float(v["score"]), int(label), int(final), bool(ambiguous and final == attitude),
+                     trace, (int(label),) + tuple(ours), int(attitude))
+
+
+def brothers_of(maps, camera, label, candidates, diameter, *, count=BROTHERS):
+    """The regions of ``candidates`` (labels) nearest region ``label`` in 3-D, within
+    ``diameter`` metres of its surface centre: the regions that may be the same part's."""
+    c = surface_centre(maps.labels == label, maps.depth, camera.K)
+    if not np.isfinite(c).all():
+        return []
+    near = []
+    for k in candidates:
+        if k == label:
+            continue
+        ck = surface_centre(maps.labels == k, maps.depth, camera.K)
+        if np.isfinite(ck).all() and np.linalg.norm(ck - c) <= diameter:
+            near.append((float(np.linalg.norm(ck - c)), k))
+    return [k for _, k in sorted(near)[:count]]
+
+
+def suppress(detections, diameter, *, reach=0.3):
+    """``(kept, merged)``: ``detections`` by descending score, each dropped when its part's
+    centre lies within ``reach`` of the diameter of a better one's (two regions of one part)."""
+    kept, merged = [], []
+    for d in sorted(detections, key=lambda d: (-d.score, d.region)):
+        near = [k for k in kept if np.linalg.norm(k.T_cam_obj[:3, 3] - d.T_cam_obj[:3, 3]) < reach * diameter]
+        if near:
+            merged.append((d, near[0]))
+        else:
+            kept.append(d)
+    return kept, merged
+
+
+def obstacles(detection, maps, camera, candidates, diameter, *, sides=12):
+    """The world model around ``detection``: each region of ``candidates`` within the part's
+    ``diameter`` of it that it does not explain, as a prism with a regular ``sides``-gon
+    footprint (the paper's dodecagonal prism) enclosing the region's points seen from above,
+    from the bin floor (z = 0) to their top, world frame, metres."""
+    T = camera.T_world_cam
+    centre = (T @ detection.T_cam_obj)[:3, 3]
+    out = []
+    for k in candidates:
+        if k in detection.regions:
+            continue
+        p = region_points(maps.labels == k, maps.depth, camera.K, limit=500)
+        if not len(p):
+            continue
+        w = p @ T[:3, :3].T + T[:3, 3]
+        if np.linalg.norm(w.mean(axis=0)[:2] - centre[:2]) > diameter:
+            continue
+        xy = w[:, :2]
+        mid = (xy.max(axis=0) + xy.min(axis=0)) / 2
+        angles = np.arange(sides) * 2 * np.pi / sides
+        u = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        # a regular polygon whose every side's line lies beyond all the points: apothem = max projection
+        apothem = float(((xy - mid) @ u.T).max())
+        radius = apothem / np.cos(np.pi / sides)
+        corners = mid + radius * np.stack([np.cos(angles + np.pi / sides), np.sin(angles + np.pi / sides)], axis=1)
+        out.append({"region": int(k), "footprint_xy": corners.tolist(), "z_min": 0.0, "z_max": float(w[:, 2].max())})
+    return out
+
+
+def recognize(maps, camera, tree, part, bin_spec, *, strategy="height", limit=None, verify_mode="all"):
+    """:class:`Recognition` of one scene's maps (camera 0) with ``tree`` (tree.tree_file.Tree)
+    for ``part`` (scenes.part.Part); ``bin_spec`` (scenes.recipe.BinSpec) places the bin;
+    ``limit`` caps the target regions tried (default: all); ``verify_mode`` (one of
+    :data:`VERIFY_MODES`) what the verification chooses among (``none``: the tree's answer,
+    refined)."""
+    if verify_mode not in VERIFY_MODES:
+        raise InputError(f"verify: {verify_mode!r}; expected one of {', '.join(VERIFY_MODES)}")
+    t0 = time.perf_counter()
+    model = Model(tree, part)
+    on_bin = bin_regions(maps, camera, bin_spec)
+    least = tree.sensor.min_face_pixels
+    rejected = [Rejection(r.label, f"{r.area} pixels, under the {least} a detectable face needs")
+                for r in maps.regions if r.label not in on_bin and r.area < least]
+    candidates = [r.label for r in maps.regions if r.label not in on_bin and r.area >= least]
+    order = targets(maps, camera, candidates, strategy)
+    if limit is not None:
+        order = order[:int(limit)]
+    found, check, consumed = [], DepthCheck(model, maps, camera), {}
+    for label in order:
+        if label in consumed:
+            rejected.append(Rejection(label, f"explained by region {consumed[label]}'s detection (the same part)"))
+            continue
+        out = read_region(model, maps, camera, label, brothers_of(maps, camera, label, candidates, model.diameter),
+                          check=check, mode=verify_mode)
+        (found if isinstance(out, Detection) else rejected).append(out)
+        if isinstance(out, Detection) and out.score >= CONSUME_SCORE:
+            for b in out.regions[1:]:
+                consumed.setdefault(b, label)
+    kept, merged = suppress(found, model.diameter)
+    rejected += [Rejection(d.region, f"the same part as region {better.region}'s detection, which scored higher "
+                                     f"({better.score:.2f} against {d.score:.2f})", d.trace) for d, better in merged]
+    world = {i: obstacles(d, maps, camera, candidates, model.diameter) for i, d in enumerate(kept)}
+    return Recognition(tuple(kept), tuple(rejected), tuple(on_bin), world, time.perf_counter() - t0)
