@@ -51,7 +51,7 @@ def scene_for(work, name, height, seed, count):
     return folder, load_scene(folder)
 
 
-def run(names, scenes, count, heights, verify, work):
+def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0):
     from sim.score import poses_document, score_scene
     from tree.apparent import Sensor
     from tree.compile import cached_tree
@@ -65,7 +65,8 @@ def run(names, scenes, count, heights, verify, work):
         tree, _ = cached_tree(part, sensor)
         for height in heights:
             per = {"targets": 0, "ar": [], "add": 0.0, "adds": 0.0, "attitude": [], "tree_attitude": [], "top": [],
-                   "seconds": [], "maps_seconds": [], "detections": 0, "ambiguous": 0, "kept_tree": 0}
+                   "seconds": [], "maps_seconds": [], "detections": 0, "ambiguous": 0, "kept_tree": 0,
+                   "ppf": [], "ppf_seconds": []}
             for seed in range(1, scenes + 1):
                 folder, scene = scene_for(work, name, height, seed, count)
                 t0 = time.perf_counter()
@@ -86,6 +87,17 @@ def run(names, scenes, count, heights, verify, work):
                 per["tree_attitude"] += [d["tree_attitude_right"] for d in dets if d["visible_fraction"] >= 0.7]
                 best = sorted(s["detections"], key=lambda d: -d["score"])[:TOP]
                 per["top"] += [bool(d.get("correct")) for d in best]
+                if height in ppf_bins and seed <= ppf_scenes:
+                    from benchmarks.ppf import ppf_poses
+
+                    dets, secs = ppf_poses(scene, part, maps.depth)
+                    base = score_scene(scene, {"camera": "cam0", "detections": dets}, {name: part})
+                    b = base["parts"][name]["visible>=0.5"]
+                    if b.get("targets"):
+                        per["ppf"].append((b["targets"], b["AR"]))
+                    per["ppf_seconds"].append(secs)
+                    logging.info("%s h=%.2f seed %d: PPF AR %.3f, %.1f s", name, height, seed, b.get("AR", float("nan")),
+                                 secs)
                 per["seconds"].append(rec.seconds)
                 per["maps_seconds"].append(t_maps)
                 per["detections"] += len(rec.detections)
@@ -112,7 +124,12 @@ def run(names, scenes, count, heights, verify, work):
                          "ambiguous": per["ambiguous"], "kept_tree": per["kept_tree"],
                          "seconds_mean": sum(per["seconds"]) / len(per["seconds"]),
                          "seconds_max": max(per["seconds"]),
-                         "maps_seconds_mean": sum(per["maps_seconds"]) / len(per["maps_seconds"])})
+                         "maps_seconds_mean": sum(per["maps_seconds"]) / len(per["maps_seconds"]),
+                         "ppf_scenes": len(per["ppf_seconds"]),
+                         "ppf_AR": (sum(n * a for n, a in per["ppf"]) / sum(n for n, _ in per["ppf"])
+                                    if per["ppf"] else None),
+                         "ppf_seconds_mean": (sum(per["ppf_seconds"]) / len(per["ppf_seconds"])
+                                              if per["ppf_seconds"] else None)})
             logging.info("%s", rows[-1])
     return rows
 
@@ -134,17 +151,21 @@ def report(res):
              "detections that are correct (MSSD < 0.1 diameter); time: recognising every candidate region, the "
              "maps apart.", "",
              "| part | bin m | targets | AR | AR MSSD | AR MSPD | AR VSD | ADD | ADD-S | attitude right (tree) | "
-             "top-5 correct | detections (kept the tree's answer) | recognition s mean / max | maps s |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "top-5 correct | detections (kept the tree's answer) | recognition s mean / max | maps s | "
+             "PPF baseline AR (scenes) | PPF s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
         lines.append(
             f"| {r['part']} | {r['bin_height_m']:.2f} | {r['targets']} | {f(r['AR'])} | {f(r['AR_MSSD'])} | "
             f"{f(r['AR_MSPD'])} | {f(r['AR_VSD'])} | {f(r['ADD_recall'])} | {f(r['ADD-S_recall'])} | "
             f"{f(r['attitude_right_visible_0.7'], '.0%')} ({f(r['tree_attitude_right_visible_0.7'], '.0%')}) of "
             f"{r['attitude_count']} | {f(r['top5_correct'], '.0%')} | {r['detections']} ({r['kept_tree']}) | "
-            f"{r['seconds_mean']:.1f} / {r['seconds_max']:.1f} | {r['maps_seconds_mean']:.1f} |")
+            f"{r['seconds_mean']:.1f} / {r['seconds_max']:.1f} | {r['maps_seconds_mean']:.1f} | "
+            f"{f(r['ppf_AR'])} ({r['ppf_scenes']}) | {f(r['ppf_seconds_mean'], '.0f')} |")
     lines += ["", "Targets (issue 6): AR >= 0.75 (visible >= 0.5); attitude >= 95% right (visible >= 0.7); top-5 >= "
-              "95% correct; <= 2 s per scene. The point-pair-feature baseline is not run yet."]
+              "95% correct; <= 2 s per scene. The point-pair-feature baseline (OpenCV contrib's `ppf_match_3d`, "
+              "Drost et al. 2010, `benchmarks/ppf.py`) runs on the same stereo depth with the bin cut away by the "
+              "calibration; its time includes training on the CAD model for each scene."]
     return "\n".join(lines) + "\n"
 
 
@@ -155,13 +176,17 @@ def main():
     ap.add_argument("--count", type=int, default=30)
     ap.add_argument("--bins", nargs="+", type=float, default=[0.15])
     ap.add_argument("--verify", default="all", choices=("none", "attitude", "all", "sweep"))
+    ap.add_argument("--ppf-bins", nargs="*", type=float, default=[],
+                    help="run the point-pair-feature baseline (needs .venv-ppf) on the scenes of these bin heights")
+    ap.add_argument("--ppf-scenes", type=int, default=1, help="... on this many of their scenes")
     ap.add_argument("--work", default=str(Path.home() / ".cache" / "binpick" / "bench-scenes"))
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
-    rows = run(args.parts, args.scenes, args.count, args.bins, args.verify, args.work)
+    rows = run(args.parts, args.scenes, args.count, args.bins, args.verify, args.work, args.ppf_bins, args.ppf_scenes)
     res = {"machine": machine("mitsuba", "opencv-python-headless"),
-           "settings": {"scenes": args.scenes, "count": args.count, "bins": args.bins, "verify": args.verify},
+           "settings": {"scenes": args.scenes, "count": args.count, "bins": args.bins, "verify": args.verify,
+                        "ppf_bins": args.ppf_bins, "ppf_scenes": args.ppf_scenes},
            "rows": rows}
     write_results(args.out, "recognize", res, report)
 

@@ -148,7 +148,30 @@ def build_parser():
     p.add_argument("--min-visible", type=float, default=0.1, metavar="FRACTION",
                    help="the instances at least this visible are the targets (default: 0.1, as BOP)")
     p.add_argument("--out", metavar="SCORES.json", help="also write every number to this file")
+    p.add_argument("--figure", metavar="PNG", help="also draw the detections over camera 0's image: each predicted "
+                                                   "silhouette green where right (MSSD < 0.1 diameter), red where not")
     p.set_defaults(func=cmd_score)
+
+    p = sub.add_parser("export-bop", help="write scenes (and poses) in the BOP dataset layout",
+                       description="Write scene folders as a BOP dataset (mm, models/ with models_info.json and "
+                                   "symmetries, test/<scene>/ with scene_gt.json, scene_camera.json, "
+                                   "scene_gt_info.json, grey and depth images and visible masks) and, with --poses, "
+                                   "the results as a BOP CSV, so bop_toolkit and other methods can be run on them.")
+    p.add_argument("scenes", nargs="+", metavar="SCENE_DIR", help="scene folders written by binpick scene")
+    p.add_argument("--poses", action="append", default=[], metavar="POSES.json",
+                   help="a poses file of one of the scenes (binpick recognize), repeatable")
+    p.add_argument("--out", required=True, metavar="DIR", help="the BOP dataset folder to write")
+    p.set_defaults(func=cmd_export_bop)
+
+    p = sub.add_parser("accuracy", help="run the CI accuracy set and compare it with its baseline",
+                       description="Render (or read back from --work) the small fixed accuracy set, recognise and "
+                                   "score it, and compare every number with the committed baseline; exit 1 when a "
+                                   "part's AR dropped by more than the tolerance. --refresh rewrites the baseline.")
+    p.add_argument("--work", metavar="DIR", help="keep the set's scenes in this folder (default: a temporary one)")
+    p.add_argument("--refresh", action="store_true", help="write this run's numbers as the new baseline")
+    p.add_argument("--baseline", metavar="FILE", help="the baseline file (default: tests/data/accuracy_baseline.json "
+                                                      "of the checkout)")
+    p.set_defaults(func=cmd_accuracy)
     return parser
 
 
@@ -437,6 +460,8 @@ def cmd_recognize(args):
 def cmd_score(args):
     import json
 
+    import numpy as np
+
     from scenes.files import atomic_write_json
     from sim.scene_folder import load_scene
     from sim.score import load_poses, score_scene
@@ -445,6 +470,7 @@ def cmd_score(args):
     if not 0.0 <= args.min_visible <= 1.0:
         raise InputError(f"--min-visible {args.min_visible}: expected a fraction from 0 to 1")
     out = _out_file(args.out, "scores") if args.out else None
+    figure = _out_file(args.figure, "picture", "--figure") if args.figure else None
     scene = load_scene(args.scene)
     doc = load_poses(args.poses, args.scene)
     trees = {}
@@ -467,11 +493,84 @@ def cmd_score(args):
         right = [d["attitude_right"] for d in dets if "attitude_right" in d]
         print(f"per detection ({len(dets)} from a part): correct (MSSD < 0.1 diameter) "
               f"{sum(d['correct'] for d in dets)}; rotation error median "
-              f"{sorted(d['rotation_error_deg'] for d in dets)[len(dets) // 2]:.1f} deg"
+              f"{float(np.median([d['rotation_error_deg'] for d in dets])):.1f} deg"
               + (f"; representative attitude right {sum(right)} of {len(right)}" if right else ""))
     if out:
         atomic_write_json(out, json.loads(json.dumps(scores, default=float)))
         print(f"wrote {out}")
+    if figure:
+        from scenes.files import atomic_write_bytes
+        from sim.contact_sheet import exposure, label, tone_map
+        from sim.preview import encode_png
+        from sim.score import decode_mask, distance_image
+        from vision.figures import recognition_picture
+
+        cam, parts = scene.cameras[0], scene.parts()
+        right = {d["detection"]: d.get("correct") for d in scores["detections"]}
+        order = sorted(range(len(doc["detections"])), key=lambda k: -float(doc["detections"][k]["score"]))
+        dets = [doc["detections"][k] for k in order]
+        picture = recognition_picture(
+            tone_map(scene.images[0].mean(axis=0), exposure(scene.images[0])),
+            [distance_image(parts[d["part"]], np.asarray(d["T_cam_obj"]), cam) > 0 for d in dets],
+            correct=[right.get(k) for k in order], scores=[float(d["score"]) for d in dets],
+            fills=[decode_mask(d["region_pixels"], (cam.height, cam.width)) if d.get("region_pixels") else None
+                   for d in dets])
+        atomic_write_bytes(figure, encode_png(label(picture, f"{len(dets)} detections, best first: green right "
+                                                             "(MSSD < 0.1 diameter), red wrong")))
+        print(f"wrote {figure}")
+    return EXIT_OK
+
+
+def cmd_export_bop(args):
+    from sim.bop import export_bop
+
+    summary = export_bop(args.scenes, args.out, poses=args.poses)
+    print(f"wrote {args.out}/: {len(args.scenes)} scenes, {len(summary['obj_ids'])} models "
+          f"({', '.join(f'{k}={v}' for k, v in summary['obj_ids'].items())})"
+          + (f", {summary['results']} results in the CSV" if args.poses else ""))
+    return EXIT_OK
+
+
+def cmd_accuracy(args):
+    import json
+    import tempfile
+
+    from binpick.accuracy import TOLERANCE, baseline_path, compare, run_set
+    from scenes.files import atomic_write_text
+
+    def progress(text):
+        print(f"  {text}", file=sys.stderr, flush=True)
+
+    if args.work:
+        if Path(args.work).exists() and not Path(args.work).is_dir():
+            raise InputError(f"--work {args.work}: a file; expected a folder for the set's scenes")
+        Path(args.work).mkdir(parents=True, exist_ok=True)
+        now = run_set(args.work, progress=progress)
+    else:
+        with tempfile.TemporaryDirectory(prefix="binpick-accuracy-") as work:
+            now = run_set(work, progress=progress)
+    for name, r in now["parts"].items():
+        ar = "n/a" if r["AR"] is None else f"{r['AR']:.3f}"
+        print(f"{name}: AR {ar} over {r['targets']} targets; {r['correct']} of {r['detections']} detections "
+              f"correct; attitude right {r['attitude_right']} (tree {r['tree_attitude_right']})")
+    path = Path(args.baseline) if args.baseline else baseline_path()
+    if args.refresh:
+        now = {k: v for k, v in now.items() if k != "seconds"}
+        atomic_write_text(path, json.dumps(now, indent=2, sort_keys=True) + "\n")
+        print(f"wrote {path}")
+        return EXIT_OK
+    try:
+        baseline = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputError(f"--baseline {path}: cannot be read ({exc}); expected the baseline, written by "
+                         "binpick accuracy --refresh (run from the repository's checkout)") from None
+    failures, changes = compare(now, baseline)
+    for line in changes:
+        print(f"  changed: {line}")
+    if failures:
+        print(f"binpick accuracy: AR dropped by more than {TOLERANCE}: " + "; ".join(failures), file=sys.stderr)
+        return EXIT_FAILED
+    print("no part's AR dropped by more than the tolerance" + (" (nothing changed)" if not changes else ""))
     return EXIT_OK
 
 

@@ -13,9 +13,10 @@ then as right as ``(R, t)``.
 - :func:`add`: average distance of model points, the smallest over the symmetries; :func:`adds`:
   average distance to the closest model point (ADD-S).
 - :func:`match` and :func:`recall`: BOP's matching (estimates by descending score, each to the
-  unmatched ground truth with the smallest error under the threshold) and the recall at a
-  threshold; :func:`average_recall`: mean recall over BOP's thresholds (``MSSD_THRESHOLDS``
-  and the others).
+  unmatched ground truth with the smallest error under the threshold; only the targets can
+  be matched, and only as many best-scored estimates as there are targets take part) and the
+  recall at a threshold; :func:`average_recall`: mean recall over BOP's thresholds
+  (``THRESHOLDS``, ``MSPD_THRESHOLDS_PX``).
 """
 
 import numpy as np
@@ -51,30 +52,35 @@ def _symmetries(symmetries):
     return S
 
 
+def _under_symmetries(R_gt, t_gt, points, symmetries):
+    """``(S, N, 3)``: ``points`` under the truth turned by each symmetry, ``R_gt S x + t_gt``."""
+    RS = np.einsum("ij,njk->nik", R_gt, _symmetries(symmetries))
+    return np.einsum("vk,nik->nvi", points, RS) + t_gt
+
+
 def mssd(R_est, t_est, R_gt, t_gt, vertices, symmetries=None):
     """``float`` metres: ``min_S max_x || (R_est x + t_est) - (R_gt S x + t_gt) ||`` over the
     model's ``vertices`` (the maximum over a mesh is at a vertex)."""
     (Re, te), (Rg, tg) = _pose(R_est, t_est, "R_est, t_est"), _pose(R_gt, t_gt, "R_gt, t_gt")
     v = _points(vertices, "vertices")
-    est = v @ Re.T + te
-    return float(min(np.linalg.norm(est - (v @ (Rg @ S).T + tg), axis=1).max() for S in _symmetries(symmetries)))
+    d = np.linalg.norm(v @ Re.T + te - _under_symmetries(Rg, tg, v, symmetries), axis=2)
+    return float(d.max(axis=1).min())
 
 
 def project(points_cam, K):
-    """``(N, 2)`` pixels of camera-frame points (OpenCV pinhole)."""
+    """``(..., 2)`` pixels of camera-frame points (OpenCV pinhole)."""
     p = np.asarray(points_cam, dtype=np.float64)
     uvw = p @ np.asarray(K, dtype=np.float64).T
     with np.errstate(divide="ignore", invalid="ignore"):
-        return uvw[:, :2] / uvw[:, 2:3]
+        return uvw[..., :2] / uvw[..., 2:3]
 
 
 def mspd(R_est, t_est, R_gt, t_gt, K, vertices, symmetries=None):
     """``float`` pixels: ``min_S max_x || proj(R_est x + t_est) - proj(R_gt S x + t_gt) ||``."""
     (Re, te), (Rg, tg) = _pose(R_est, t_est, "R_est, t_est"), _pose(R_gt, t_gt, "R_gt, t_gt")
     v = _points(vertices, "vertices")
-    est = project(v @ Re.T + te, K)
-    return float(min(np.linalg.norm(est - project(v @ (Rg @ S).T + tg, K), axis=1).max()
-                     for S in _symmetries(symmetries)))
+    d = np.linalg.norm(project(v @ Re.T + te, K) - project(_under_symmetries(Rg, tg, v, symmetries), K), axis=2)
+    return float(d.max(axis=1).min())
 
 
 def add(R_est, t_est, R_gt, t_gt, points, symmetries=None):
@@ -82,16 +88,17 @@ def add(R_est, t_est, R_gt, t_gt, points, symmetries=None):
     the smallest over the symmetries (ADD with the part's known symmetries)."""
     (Re, te), (Rg, tg) = _pose(R_est, t_est, "R_est, t_est"), _pose(R_gt, t_gt, "R_gt, t_gt")
     p = _points(points)
-    est = p @ Re.T + te
-    return float(min(np.linalg.norm(est - (p @ (Rg @ S).T + tg), axis=1).mean() for S in _symmetries(symmetries)))
+    d = np.linalg.norm(p @ Re.T + te - _under_symmetries(Rg, tg, p, symmetries), axis=2)
+    return float(d.mean(axis=1).min())
 
 
 def adds(R_est, t_est, R_gt, t_gt, points):
-    """``float`` metres: the mean, over the model ``points`` under the estimate, of the
-    distance to the closest model point under the truth (ADD-S; symmetric by construction)."""
+    """``float`` metres: the mean, over the model ``points`` under the truth, of the distance
+    to the closest model point under the estimate (ADD-S, bop_toolkit's ``adi``; symmetric by
+    construction)."""
     (Re, te), (Rg, tg) = _pose(R_est, t_est, "R_est, t_est"), _pose(R_gt, t_gt, "R_gt, t_gt")
     p = _points(points)
-    d, _ = cKDTree(p @ Rg.T + tg).query(p @ Re.T + te)
+    d, _ = cKDTree(p @ Re.T + te).query(p @ Rg.T + tg)
     return float(d.mean())
 
 
@@ -158,14 +165,32 @@ def match(errors, scores, threshold):
     return out
 
 
+def _for_targets(errors, scores, targets):
+    """``(errors, scores)`` as BOP matches them: only the ``targets`` (columns) can be matched,
+    and only the best-scored estimates, as many as there are targets, take part (BOP19's
+    ``n_top = -1``: per image and object, the number of target instances)."""
+    e = np.array(errors, dtype=np.float64)
+    s = np.asarray(scores, dtype=np.float64).reshape(-1)
+    if e.ndim != 2 or e.shape[0] != len(s):
+        raise InputError(f"errors: shape {e.shape}; expected ({len(s)}, G), one row per estimate")
+    if not np.isfinite(s).all():
+        raise InputError("scores: not all finite; expected a finite confidence per estimate")
+    others = np.setdiff1d(np.arange(e.shape[1]), np.asarray(targets, dtype=np.int64))
+    e[:, others] = np.inf
+    top = np.argsort(-s, kind="stable")[:len(targets)]
+    return e[top], s[top]
+
+
 def recall(errors, scores, threshold, targets):
     """``float``: the share of the ground-truth instances ``targets`` (column indices of
     ``errors``; BOP's targets are the instances at least 10% visible) that an estimate is
-    matched to at ``threshold`` (:func:`match`). NaN without targets."""
+    matched to at ``threshold`` (:func:`match`, among the targets only and the best-scored
+    estimates, as many as the targets: :func:`_for_targets`). NaN without targets."""
     targets = list(targets)
     if not targets:
         return float("nan")
-    matched = set(int(g) for g in match(errors, scores, threshold) if g >= 0)
+    e, s = _for_targets(errors, scores, targets)
+    matched = set(int(g) for g in match(e, s, threshold) if g >= 0)
     return float(np.mean([g in matched for g in targets]))
 
 

@@ -183,8 +183,9 @@ class CameraTruth:
         Light ``l`` reaches the pixel's surface point and falls on its front side.
     visible_pixels, silhouette_pixels : (N,) int64
         Per instance id: pixels where it is seen, and pixels of its silhouette alone, both
-        within the image (a part cut by the image border counts only its pixels inside, as
-        BOP's visible fraction does).
+        within the image (a part cut by the image border counts only its pixels inside;
+        BOP since 2020 counts the silhouette on an enlarged image, so a part cut by the border
+        has a smaller visible fraction there).
     """
 
     depth: np.ndarray

@@ -34,6 +34,8 @@ from scenes.transforms import rotation_angle
 from sim import metrics
 
 POSES_SCHEMA = "binpick.poses/1"
+CONTINUOUS_STEP_DEG = 360.0 / np.ceil(np.pi / 0.01)  # bop_toolkit's max_sym_disc_step 0.01: 315 turns, 1.14 deg
+PRUNE = 1.6  # estimate-truth pairs farther apart than this many diameters err past every threshold
 ADD_THRESHOLD = metrics.ADD_THRESHOLD
 ADD_POINTS = 1000  # surface samples for ADD and ADD-S
 
@@ -62,6 +64,8 @@ def decode_mask(runs, shape, where="region_pixels"):
     m = np.zeros(size, dtype=bool)
     try:
         for start, length in runs:
+            if start != int(start) or length != int(length):
+                raise ValueError
             start, length = int(start), int(length)
             if start < 0 or length < 0 or start + length > size:
                 raise ValueError
@@ -113,13 +117,16 @@ def load_poses(path, scene_dir):
     for k, d in enumerate(dets):
         try:
             T = np.asarray(d["T_cam_obj"], dtype=np.float64)
-            float(d["score"])
+            score = float(d["score"])
             str(d["part"])
         except (KeyError, TypeError, ValueError):
             raise InputError(f"{where}: detection {k} lacks part, score or T_cam_obj") from None
-        if T.shape != (4, 4) or not np.isfinite(T).all() or not np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3),
-                                                                             atol=1e-6):
-            raise InputError(f"{where}: detection {k}: T_cam_obj is not a finite rigid 4x4 transform")
+        if not np.isfinite(score):
+            raise InputError(f"{where}: detection {k}: score {score}; expected a finite confidence")
+        if (T.shape != (4, 4) or not np.isfinite(T).all() or not np.allclose(T[3], [0, 0, 0, 1])
+                or not np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-6) or np.linalg.det(T[:3, :3]) <= 0):
+            raise InputError(f"{where}: detection {k}: T_cam_obj is not a finite rigid 4x4 transform (a rotation, "
+                             "no reflection, bottom row 0 0 0 1)")
     return doc
 
 
@@ -177,6 +184,8 @@ def score_scene(scene, doc, parts, *, trees=None, min_visible=0.1, camera=0):
     from tree.dome import dodecahedral_dome
 
     cam = scene.cameras[camera]
+    if doc.get("camera", cam.name) != cam.name:
+        raise InputError(f"poses: of camera {doc.get('camera')!r}; expected poses in {cam.name}'s frame")
     truth = scene.truths[camera]
     test = test_distance(truth.depth, cam)
     dome = dodecahedral_dome().centres
@@ -186,9 +195,10 @@ def score_scene(scene, doc, parts, *, trees=None, min_visible=0.1, camera=0):
     out = {"camera": cam.name, "min_visible": min_visible, "parts": {}, "detections": []}
     for name in names:
         if name not in parts:
-            raise InputError(f"poses: detections of part {name!r}, which the scene does not hold")
+            raise InputError(f"part {name!r}: in the poses or the scene but not among the parts given "
+                             f"({', '.join(sorted(parts))})")
         part = parts[name]
-        sym = part.symmetry.rotations()
+        sym = scoring_rotations(part)
         diameter = _diameter(part)
         verts = np.asarray(part.mesh.vertices, dtype=np.float64)
         pts, _ = surface_samples(part.mesh, ADD_POINTS)
@@ -204,6 +214,8 @@ def score_scene(scene, doc, parts, *, trees=None, min_visible=0.1, camera=0):
             dist = distance_image(part, T, cam)
             for j, g in enumerate(gts):
                 Tg = g.T_cam_obj[camera]
+                if np.linalg.norm(T[:3, 3] - Tg[:3, 3]) > PRUNE * diameter:
+                    continue  # the vertices' centroid alone errs by over 0.6 diameter (errors stay inf, VSD 1)
                 args = (T[:3, :3], T[:3, 3], Tg[:3, :3], Tg[:3, 3])
                 err["mssd"][e, j] = metrics.mssd(*args, verts, sym)
                 err["mspd"][e, j] = metrics.mspd(*args, cam.K, verts, sym)
@@ -239,12 +251,12 @@ def score_scene(scene, doc, parts, *, trees=None, min_visible=0.1, camera=0):
             else:
                 g = gts[j]
                 Tg, T = g.T_cam_obj[camera], np.asarray(d["T_cam_obj"], dtype=np.float64)
+                m = metrics.mssd(T[:3, :3], T[:3, 3], Tg[:3, :3], Tg[:3, 3], verts, sym)
                 row.update({"source_instance": int(src), "visible_fraction": float(vis[j]),
                             "rotation_error_deg": float(np.degrees(min(rotation_angle(T[:3, :3].T @ Tg[:3, :3] @ S)
                                                                        for S in sym))),
                             "translation_error_mm": float(np.linalg.norm(T[:3, 3] - Tg[:3, 3]) * 1e3),
-                            "mssd_mm": float(err["mssd"][e, j] * 1e3),
-                            "correct": bool(err["mssd"][e, j] < 0.1 * diameter)})
+                            "mssd_mm": float(m * 1e3), "correct": bool(m < 0.1 * diameter)})
                 if tree is not None and d.get("attitude") is not None:
                     classes = _viewer_class(tree, Tg[:3, :3], Tg[:3, 3], sym, dome)
 
@@ -258,13 +270,19 @@ def score_scene(scene, doc, parts, *, trees=None, min_visible=0.1, camera=0):
     return out
 
 
+def scoring_rotations(part):
+    """The part's symmetry rotations as BOP samples them: continuous axes every
+    :data:`CONTINUOUS_STEP_DEG` (so an estimate right up to the symmetry scores near zero)."""
+    return part.symmetry.rotations(continuous_step_deg=CONTINUOUS_STEP_DEG)
+
+
 def _diameter(part):
     """Metres: the largest distance between two of the part's vertices (BOP's diameter)."""
     from scipy.spatial import ConvexHull
+    from scipy.spatial.distance import pdist
 
     v = np.asarray(part.mesh.vertices, dtype=np.float64)
-    h = v[ConvexHull(v).vertices]
-    return float(np.sqrt(((h[:, None] - h[None]) ** 2).sum(-1)).max())
+    return float(pdist(v[ConvexHull(v).vertices]).max())
 
 
 def _source(detection, instances, cam):

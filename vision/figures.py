@@ -98,3 +98,42 @@ def maps_sheet(images, maps, truth, *, max_tile_width=480):
 
     row = [label(fit(t), text) for t, text in tiles]
     return np.concatenate([np.concatenate(row[:5], axis=1), np.concatenate(row[5:], axis=1)], axis=0)
+
+
+def recognition_picture(background, silhouettes, *, correct=None, scores=None, fills=None):
+    """The recognised parts over the image (like the paper's Fig. 4d): each detection's
+    predicted silhouette outlined, green where ``correct[k]`` is True, red where False, yellow
+    where unknown, with its rank and score; its target region filled faintly.
+
+    Parameters
+    ----------
+    background : (H, W, 3) uint8
+    silhouettes : sequence of (H, W) bool
+        Each detection's predicted visible pixels (best first).
+    correct, scores : sequence, optional
+        Per detection: right against the ground truth (bool or None), and its confidence.
+    fills : sequence of (H, W) bool, optional
+        Per detection, its target region's pixels.
+
+    Returns
+    -------
+    (H, W, 3) uint8
+    """
+    import cv2
+
+    img = (np.asarray(background, dtype=np.float64) * 0.6).astype(np.uint8)
+    for k, mask in enumerate(silhouettes):
+        ok = None if correct is None else correct[k]
+        colour = (60, 220, 60) if ok is True else (230, 60, 60) if ok is False else (240, 220, 60)
+        if fills is not None and fills[k] is not None:
+            fill = np.asarray(fills[k], dtype=bool)
+            img[fill] = (0.6 * img[fill] + 0.4 * np.array(colour)).astype(np.uint8)
+        m = cv2.morphologyEx(np.asarray(mask, dtype=np.uint8), cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+        contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        cv2.drawContours(img, contours, -1, colour, 1, cv2.LINE_AA)
+        v, u = np.nonzero(m)
+        if len(u):
+            text = f"{k + 1}" + (f" {scores[k]:.2f}" if scores is not None else "")
+            cv2.putText(img, text, (int(u.mean()) - 8, int(v.mean()) + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.35, colour, 1,
+                        cv2.LINE_AA)
+    return img

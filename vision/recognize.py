@@ -16,19 +16,25 @@ paper picks the top of the pile, or largest first):
    (:func:`vision.interpretation.determine`).
 3. **Position** from the depth map: the work region's surface centre onto the region's
    (:func:`vision.interpretation.placed`).
-4. **Refinement within the group** (:func:`refine`): the attitude so far is continuous (A1 takes
-   the region's mean normal, not a dome direction), but it carries the needle map's error and
-   the region centre's bias under occlusion. A point-to-plane ICP of the part's CAD surface
-   onto the region's stereo points, damped so that what the region's points do not constrain
-   (a planar face's in-plane shift and turn) stays where the rules put it, refines the
-   direction and the position. It is kept only when it fits better and stays near.
+4. **Verification and refinement within the group** (not in the paper; ``verify_mode``): the
+   attitude so far is continuous (A1 takes the region's mean normal, not a dome direction),
+   but it carries the needle map's error, the region centre's bias under occlusion, and the
+   half turn or the class the tree could not settle. The hypotheses (:func:`hypotheses`: the
+   tree's answer, the other candidates of its attitude, and in ``all`` those of every
+   attitude whose work regions look like the region) are each fitted to the maps
+   (:meth:`DepthCheck.fit`: a point-to-plane ICP of the part's predicted visible surface onto
+   the stereo depth, pulled onto the needle map's normals) and checked
+   (:meth:`DepthCheck.score`: does the sensor see the surface the pose predicts?); the best
+   checked is kept (:func:`verify`). With ``none``, the tree's answer is refined by an ICP on
+   the region's points alone (:func:`refine`).
 
-Each detection carries a confidence (the share of the region's points within ``INLIER_M`` of
-the fitted surface, halved for an ambiguous class), the region, and its trace: every node
-passed with its rule, value and threshold, the candidates, the choice and the fit. A region
-that cannot be read is reported with its reason. Regions on the bin (its floor and walls,
-known from the calibration) are set aside first. Detections of one part from several of its
-regions are merged: the best scored is kept (:func:`suppress`).
+Each detection carries a confidence (the verification's score; with ``none``, the share of the
+region's points within ``INLIER_M`` of the fitted surface, halved for an ambiguous class), the
+region, and its trace: every node passed with its rule, value and threshold, the candidates,
+the choice and the verification. A region that cannot be read is reported with its reason.
+Regions on the bin (its floor and walls, known from the calibration) are set aside first.
+Regions that a well-verified detection explains are not tried again, and detections of one
+part from several of its regions are merged: the best scored is kept (:func:`suppress`).
 
 The world model for grasping (:func:`obstacles`): the regions around a detection that its part
 does not explain, each as the paper's dodecagonal prism from the bin floor to its top, in the
@@ -190,7 +196,6 @@ class Model:
         self.diameter = float(np.linalg.norm(part.mesh.extents))
         self.points, self.normals = surface_samples(part.mesh, MODEL_POINTS)
         self.dense_points, self.dense_normals = surface_samples(part.mesh, VERIFY_POINTS, seed=1)
-        self.symmetries = part.symmetry.rotations()
 
     def attitudes_of(self, classes):
         return [a for c in classes for a in self.members.get(c, [])]
@@ -430,7 +435,7 @@ class DepthCheck:
                 "predicted": predicted, "region_covered": covered, "agreeing_pixels": pix[agree]}
 
 
-    def fit(self, T, *, iterations=FIT_ITERATIONS, coarse=True):
+    def fit(self, T, *, iterations=FIT_ITERATIONS, coarse=True, anchor=None):
         """``T`` moved onto the measured depth map: a point-to-plane ICP whose pairs are the
         predicted pixels and the measured points in the same pixels (projective association),
         gated at :data:`FIT_GATE_M` and the normals' :data:`FIT_GATE_DEG`, damped as
@@ -439,7 +444,7 @@ class DepthCheck:
         (:data:`FIT_NORMAL_WEIGHT`): photometric stereo gives orientation better than stereo
         depth, which is off by millimetres on some faces.
         A fit that moves the part more than :data:`FIT_MAX_SHIFT_M` or :data:`FIT_MAX_TURN_DEG`
-        is refused (``T`` comes back unchanged)."""
+        from ``anchor`` (default: ``T``) is refused (``T`` comes back unchanged)."""
         Kinv = np.linalg.inv(self.K)
         h, w = self.shape
         T0 = np.asarray(T, dtype=np.float64)
@@ -472,8 +477,9 @@ class DepthCheck:
             T = make_transform(dR, x[3:]) @ T
             if angle < 1e-4 and np.linalg.norm(x[3:]) < 1e-5:
                 break
-        moved = np.linalg.norm(T[:3, 3] - T0[:3, 3])
-        turned = np.degrees(np.arccos(np.clip((np.trace(T[:3, :3] @ T0[:3, :3].T) - 1) / 2, -1, 1)))
+        A = T0 if anchor is None else np.asarray(anchor, dtype=np.float64)
+        moved = np.linalg.norm(T[:3, 3] - A[:3, 3])
+        turned = np.degrees(np.arccos(np.clip((np.trace(T[:3, :3] @ A[:3, :3].T) - 1) / 2, -1, 1)))
         return T if moved <= FIT_MAX_SHIFT_M and turned <= FIT_MAX_TURN_DEG else T0
 
 
@@ -518,10 +524,12 @@ def hypotheses(model, view, first, attitude, mode):
     return [hyps[k] for k in keep], attitudes
 
 
-def verify(model, check, view, region, first, attitude, *, mode="all", points=None):
+def verify(model, check, view, region, first, attitude, *, mode="all"):
     """``(T, attitude, check, info)``: the pose the maps support best among the
-    :func:`hypotheses`: all are checked coarsely, the best :data:`VERIFY_REFINED` are refined on
-    the region's ``points`` (:func:`refine`) and checked again (:class:`DepthCheck`)."""
+    :func:`hypotheses`: each is fitted coarsely (:meth:`DepthCheck.fit`) and checked coarsely;
+    the best :data:`VERIFY_REFINED` are fitted finely, from where the coarse fit left them but
+    held to :data:`FIT_MAX_SHIFT_M` / :data:`FIT_MAX_TURN_DEG` of the hypothesis, and checked
+    again (:meth:`DepthCheck.score`)."""
     hyps, attitudes = hypotheses(model, view, first, attitude, mode)
     fitted = [check.fit(T) for T, _, _ in hyps]
     scored = sorted(((check.score(T, region, coarse=True)["score"], k) for k, T in enumerate(fitted)),
@@ -529,7 +537,7 @@ def verify(model, check, view, region, first, attitude, *, mode="all", points=No
     best = None
     for s0, k in scored[:VERIFY_REFINED]:
         _, a, rule = hyps[k]
-        T = check.fit(fitted[k], coarse=False)
+        T = check.fit(fitted[k], coarse=False, anchor=hyps[k][0])
         v = check.score(T, region)
         if best is None or v["score"] > best[0]["score"]:
             best = (v, T, a, k, rule)
@@ -577,7 +585,7 @@ def read_region(model, maps, camera, label, brothers, *, check=None, mode="all")
         return Detection(model.part.name, T, float(score), int(label), int(attitude), bool(ambiguous), trace,
                          (int(label),))
     region = np.flatnonzero(mask.ravel())
-    T, final, v, info = verify(model, check, view, region, T, attitude, mode=mode, points=points)
+    T, final, v, info = verify(model, check, view, region, T, attitude, mode=mode)
     trace.append({"step": "verification", **info})
     explained_labels = np.unique(maps.labels.ravel()[v["agreeing_pixels"]])
     ours = [int(b) for b in explained_labels if b > 0 and b != label

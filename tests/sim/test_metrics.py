@@ -32,6 +32,12 @@ def test_known_perturbations_give_the_textbook_values():
     assert mssd(R0, T0 + shift, R0, T0, BOX, SYM) == pytest.approx(0.005)
     assert add(R0, T0 + shift, R0, T0, BOX, SYM) == pytest.approx(0.005)
     assert adds(R0, T0 + shift, R0, T0, BOX) <= 0.005 + 1e-12
+    # ADD-S averages over the truth's points, each to the estimate's nearest (bop_toolkit's adi)
+    line = np.array([[0.0, 0.0, 0.0], [0.01, 0.0, 0.0], [0.02, 0.0, 0.0], [0.1, 0.0, 0.0]])
+    far = np.array([0.0, 0.0, 0.0])
+    est = np.array([0.05, 0.0, 0.0])  # the estimate shifted 50 mm along the line
+    # truth points 0, 10, 20, 100 mm; estimate's 50, 60, 70, 150 mm: nearest 50, 40, 30, 30 -> mean 37.5 mm
+    assert adds(np.eye(3), est, np.eye(3), far, line) == pytest.approx(0.0375)
     # a sideways shift at the depth of the points: f * dx / z pixels for every point
     flat = np.array([[0.0, 0.0, 0.0], [0.01, 0.01, 0.0], [-0.02, 0.01, 0.0]])
     assert mspd(np.eye(3), [0.002, 0, 1.0], np.eye(3), [0, 0, 1.0], K, flat) == pytest.approx(1.2)
@@ -70,11 +76,23 @@ def test_matching_is_greedy_by_score_one_estimate_per_ground_truth():
     # estimate 2 (best score) takes truth 0; estimate 0 then finds only truth 1, too far; estimate 1 takes truth 1
     assert match(errors, scores, 0.05).tolist() == [-1, 1, 0]
     assert match(errors, scores, 0.015).tolist() == [0, -1, -1]
-    assert recall(errors, scores, 0.05, [0, 1]) == 1.0 and recall(errors, scores, 0.015, [0, 1]) == 0.5
-    assert average_recall(errors, scores, [0.015, 0.05], [0, 1]) == 0.75
+    # recall keeps the best-scored estimates, as many as the targets (BOP19's n_top): estimates 2 and 0
+    assert recall(errors, scores, 0.05, [0, 1]) == 0.5 and recall(errors, scores, 0.015, [0, 1]) == 0.5
+    assert average_recall(errors, scores, [0.015, 0.05], [0, 1]) == 0.5
     assert np.isnan(recall(errors, scores, 0.05, []))
     with pytest.raises(InputError, match="one row per estimate"):
         match(errors, scores[:2], 0.05)
+
+
+def test_recall_matches_targets_only_and_the_best_scored_estimates_only():
+    # BOP's rules, each with a case where ignoring it changes the answer
+    nontarget = np.array([[0.04, 0.01]])  # truth 1 is not a target (under 10% visible): it cannot take the estimate
+    assert recall(nontarget, [0.9], 0.05, [0]) == 1.0
+    ntop = np.array([[0.5], [0.01]])  # one target: only the best-scored estimate counts, and it is wrong
+    assert recall(ntop, [0.9, 0.2], 0.05, [0]) == 0.0
+    assert recall(ntop, [0.2, 0.9], 0.05, [0]) == 1.0
+    with pytest.raises(InputError, match="scores: not all finite"):
+        recall(ntop, [np.nan, 0.9], 0.05, [0])
 
 
 def test_bad_poses_are_refused_in_one_line():
@@ -82,3 +100,17 @@ def test_bad_poses_are_refused_in_one_line():
         mssd(np.eye(3), [np.nan, 0, 0], R0, T0, BOX)
     with pytest.raises(InputError, match="vertices"):
         mssd(np.eye(3), T0, R0, T0, np.zeros((0, 3)))
+
+
+def test_a_turn_about_a_continuous_axis_scores_as_bop_samples_it():
+    from scenes.library import load_part
+    from sim.score import _diameter, scoring_rotations
+
+    part = load_part("flanged_cylinder")
+    (axis,) = part.symmetry.continuous
+    d = _diameter(part)
+    v = np.asarray(part.mesh.vertices)
+    turned = R0 @ axis_angle_matrix(np.asarray(axis), np.radians(37.3))  # right up to the symmetry
+    # BOP's sampling (315 turns) leaves under 0.005 of the diameter; every 10 deg would leave far more
+    assert mssd(turned, T0, R0, T0, v, scoring_rotations(part)) < 0.005 * d
+    assert mssd(turned, T0, R0, T0, v, part.symmetry.rotations(continuous_step_deg=10.0)) > 0.02 * d

@@ -74,18 +74,39 @@ def test_a_lone_part_seen_head_on_is_recognised_within_2_deg_and_2_mm(recognised
     assert np.mean(ids == 0) > 0.95
 
 
-def test_the_trace_names_the_rules_applied(recognised, tree):
-    _, _, rec = recognised
-    trace = rec.detections[0].trace
+def test_the_trace_names_the_rules_applied(recognised, tree, part):
+    from vision.features import region_description
+    from vision.recognize import bin_regions, brothers_of
+
+    scene, maps, rec = recognised
+    d = rec.detections[0]
+    trace = d.trace
     nodes = [s for s in trace if "node" in s]
-    tree_rules = {n.rule for n in tree.root.nodes() if n.kind in ("split", "compare")}
-    assert nodes and all(s["rule"] in tree_rules for s in nodes if s["node"] in ("split", "compare"))
-    assert nodes[-1]["node"] in ("leaf", "guess")
-    steps = [s["step"] for s in trace if "step" in s]
-    assert steps == ["determination", "verification"]
-    split = next(s for s in nodes if s["node"] == "split")
-    assert split["went"] == ("below" if split["value"] < split["threshold"] else "above")
+    assert [s["step"] for s in trace if "step" in s] == ["determination", "verification"]
     json.dumps(trace)  # a trace is plain JSON
+    # walk the tree again with the region's own features: the trace must name the nodes passed
+    cam = scene.cameras[0]
+    on_bin = bin_regions(maps, cam, scene.recipe.bin)
+    candidates = [r.label for r in maps.regions if r.label not in on_bin and r.area >= tree.sensor.min_face_pixels]
+    model = Model(tree, part)
+    brothers = brothers_of(maps, cam, d.region, candidates, model.diameter)
+    by_label = {r.label: r for r in maps.regions}
+    features = region_description(maps.labels, [by_label[d.region]] + [by_label[b] for b in brothers], d.region,
+                                  maps.needles[0].normals, maps.depth, cam.K, model.egi)
+    node, walked = tree.root, []
+    for step in nodes:
+        if node.kind == "split":
+            assert step == {**step, "node": "split", "rule": node.rule, "component": node.component,
+                            "threshold": node.threshold}
+            walked.append(node.rule)
+            node = node.route(features)
+        elif node.kind == "compare":
+            assert step["node"] == "compare" and step["rule"] == node.rule
+            walked.append(node.rule)
+            node = node.children[int(step["went"].split()[-1])]
+    assert walked and node.kind == "leaf" and nodes[-1] == {"node": "leaf",
+                                                            "attitudes": [f"S{a + 1}" for a in node.attitudes]}
+    assert d.tree_attitude in node.attitudes
 
 
 def test_the_ground_truth_scores_perfectly_and_the_estimate_nearly(recognised, scene_dir, tree, part):
@@ -133,6 +154,9 @@ def test_recognize_and_score_from_the_command_line(scene_dir, tree, tmp_path, ca
     scores = tmp_path / "scores.json"
     assert main(["score", str(scene_dir), "--poses", str(poses), "--tree", str(tree_file), "--out", str(scores)]) == 0
     assert json.loads(scores.read_text())["parts"]["holed_block"]["visible>=0.1"]["AR_MSSD"] == 1.0
+    picture = tmp_path / "rec.png"
+    assert main(["score", str(scene_dir), "--poses", str(poses), "--figure", str(picture)]) == 0
+    assert picture.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     out = capsys.readouterr().out
     assert "AR" in out and "representative attitude right 1 of 1" in out
     # a tree for a part the scene does not hold: one line, exit 2
@@ -142,3 +166,103 @@ def test_recognize_and_score_from_the_command_line(scene_dir, tree, tmp_path, ca
     err = capsys.readouterr().err
     assert "does not hold" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "x.json").exists()
+
+
+def test_export_bop_writes_the_layout_in_millimetres(recognised, scene_dir, tree, tmp_path):
+    import cv2
+
+    from sim.bop import export_bop
+
+    scene, maps, rec = recognised
+    poses = tmp_path / "poses.json"
+    poses.write_text(json.dumps(poses_document(rec, scene_dir, scene, tree, maps.labels, strategy="height")))
+    out = tmp_path / "bop"
+    summary = export_bop([scene_dir], out, poses=[poses])
+    assert summary["obj_ids"] == {"holed_block": 1} and summary["results"] == 1
+    gt = json.loads((out / "test" / "000001" / "scene_gt.json").read_text())
+    T = scene.instances[0].T_cam_obj[1]
+    assert np.allclose(gt["1"][0]["cam_t_m2c"], T[:3, 3] * 1e3) and np.allclose(gt["1"][0]["cam_R_m2c"], T[:3, :3].ravel())
+    cam = json.loads((out / "test" / "000001" / "scene_camera.json").read_text())["0"]
+    assert np.allclose(cam["cam_K"], scene.cameras[0].K.ravel()) and cam["depth_scale"] == 0.1
+    depth = cv2.imread(str(out / "test" / "000001" / "depth" / "000000.png"), cv2.IMREAD_UNCHANGED)
+    z = scene.truths[0].depth
+    assert depth.dtype == np.uint16 and abs(depth[240, 320] * 0.1 - z[240, 320] * 1e3) <= 0.05
+    info = json.loads((out / "models" / "models_info.json").read_text())["1"]
+    assert info["size_x"] == pytest.approx(60.0) and "symmetries_discrete" not in info  # the block has none
+    rows = (out / "binpick_bop-test.csv").read_text().splitlines()
+    assert rows[0] == "scene_id,im_id,obj_id,score,R,t,time" and rows[1].startswith("1,0,1,")
+    assert np.allclose([float(x) for x in rows[1].split(",")[5].split()], rec.detections[0].T_cam_obj[:3, 3] * 1e3,
+                       atol=1e-5)
+    doc = json.loads(poses.read_text())
+    assert float(rows[1].split(",")[6]) == pytest.approx(doc["seconds"] + doc.get("maps_seconds", 0.0), abs=1e-3)
+    # per image: the visible mask, its box and pixel count, and the visible fraction, for both cameras
+    info = json.loads((out / "test" / "000001" / "scene_gt_info.json").read_text())
+    for c in (0, 1):
+        mask = cv2.imread(str(out / "test" / "000001" / "mask_visib" / f"{c:06d}_000000.png"), cv2.IMREAD_UNCHANGED)
+        truth = scene.truths[c].instances == 0
+        assert np.array_equal(mask > 0, truth)
+        v, u = np.nonzero(truth)
+        row = info[str(c)][0]
+        assert row["bbox_visib"] == [u.min(), v.min(), u.max() - u.min(), v.max() - v.min()]
+        assert row["px_count_visib"] == truth.sum() and row["visib_fract"] == scene.instances[0].visible_fraction[c]
+        bx, by, bw, bh = row["bbox_obj"]  # the whole silhouette's box holds the visible one
+        assert bx <= u.min() + 1 and by <= v.min() + 1 and bx + bw >= u.max() - 1 and by + bh >= v.max() - 1
+    assert json.loads((out / "test_targets_bop19.json").read_text()) == [
+        {"scene_id": 1, "im_id": 0, "obj_id": 1, "inst_count": 1}, {"scene_id": 1, "im_id": 1, "obj_id": 1,
+                                                                     "inst_count": 1}]
+    assert (out / "models_eval" / "obj_000001.ply").read_bytes().startswith(b"ply\nformat ascii")
+    # an earlier export is replaced whole; a folder that is not one is refused, untouched
+    export_bop([scene_dir], out)
+    assert not (out / "binpick_bop-test.csv").exists()
+    other = tmp_path / "mine"
+    other.mkdir()
+    (other / "keep.txt").write_text("x")
+    with pytest.raises(InputError, match="not a binpick BOP export"):
+        export_bop([scene_dir], other)
+    assert (other / "keep.txt").read_text() == "x"
+
+
+def test_obstacles_are_dodecagonal_prisms_around_the_neighbours_points():
+    from types import SimpleNamespace
+
+    from sim.rig import Camera, intrinsics, look_at
+    from vision.recognize import Detection, obstacles
+
+    K = intrinsics(160, 120, 30.0)
+    cam = Camera("c", 160, 120, K, look_at((0.0, 0.0, 0.8), (0.0, 0.0, 0.0)))
+    labels = np.zeros((120, 160), dtype=np.int32)
+    labels[50:70, 90:110] = 2  # a neighbour's face, 30 mm above the floor
+    labels[50:70, 40:60] = 1  # the detection's own region
+    depth = np.full((120, 160), 0.77, dtype=np.float32)
+    maps = SimpleNamespace(labels=labels, depth=depth)
+    T_world_obj = make_transform(np.eye(3), [-0.02, 0.0, 0.03])
+    det = Detection("p", cam.T_cam_world @ T_world_obj, 0.9, 1, 0, False, [], (1,))
+    (prism,) = obstacles(det, maps, cam, [1, 2], diameter=0.2)
+    assert prism["region"] == 2 and prism["z_min"] == 0.0 and prism["z_max"] == pytest.approx(0.03, abs=1e-6)
+    corners = np.array(prism["footprint_xy"])
+    assert corners.shape == (12, 2)
+    # every point of the neighbour lies inside the dodecagon (a convex polygon, corners in order)
+    v, u = np.nonzero(labels == 2)
+    rays = np.stack([u, v, np.ones(len(u))], axis=1) @ np.linalg.inv(K).T * 0.77
+    pts = (rays @ cam.T_world_cam[:3, :3].T + cam.T_world_cam[:3, 3])[:, :2]
+    edges = np.roll(corners, -1, axis=0) - corners
+    cross = edges[:, 0][None] * (pts[:, None, 1] - corners[None, :, 1]) - edges[:, 1][None] * (
+        pts[:, None, 0] - corners[None, :, 0])
+    assert (np.all(cross >= -1e-9, axis=1) | np.all(cross <= 1e-9, axis=1)).all()
+    # nothing around it but its own region: no obstacle
+    assert obstacles(det, maps, cam, [1], diameter=0.2) == []
+
+
+def test_the_recognition_picture_outlines_each_detection_in_its_colour():
+    from vision.figures import recognition_picture
+
+    bg = np.full((60, 80, 3), 200, dtype=np.uint8)
+    right, wrong = np.zeros((60, 80), bool), np.zeros((60, 80), bool)
+    right[10:30, 10:30] = True
+    wrong[30:50, 45:70] = True
+    img = recognition_picture(bg, [right, wrong], correct=[True, False], scores=[0.9, 0.2])
+    assert img.shape == bg.shape and img.dtype == np.uint8
+    green = (img[..., 1] > 180) & (img[..., 0] < 120)
+    red = (img[..., 0] > 180) & (img[..., 1] < 120)
+    assert green[5:35, 5:35].any() and not green[:, 40:].any()
+    assert red[25:55, 40:75].any() and not red[:, :35].any()
