@@ -96,8 +96,8 @@ def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0):
                     if b.get("targets"):
                         per["ppf"].append((b["targets"], b["AR"]))
                     per["ppf_seconds"].append(secs)
-                    logging.info("%s h=%.2f seed %d: PPF AR %.3f, %.1f s", name, height, seed, b.get("AR", float("nan")),
-                                 secs)
+                    logging.info("%s h=%.2f seed %d: PPF AR %.3f, %.1f s", name, height, seed,
+                                 b.get("AR", float("nan")), secs)
                 per["seconds"].append(rec.seconds)
                 per["maps_seconds"].append(t_maps)
                 per["detections"] += len(rec.detections)

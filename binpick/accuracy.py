@@ -100,7 +100,8 @@ def run_set(work, *, progress=None):
             "attitude_right": sum(bool(d.get("attitude_right")) for d in dets),
             "tree_attitude_right": sum(bool(d.get("tree_attitude_right")) for d in dets),
             "rotation_error_deg_median": float(np.median([d["rotation_error_deg"] for d in dets])) if dets else None,
-            "translation_error_mm_median": float(np.median([d["translation_error_mm"] for d in dets])) if dets else None}
+            "translation_error_mm_median": (float(np.median([d["translation_error_mm"] for d in dets]))
+                                            if dets else None)}
     return out
 
 

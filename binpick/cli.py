@@ -486,7 +486,8 @@ def cmd_score(args):
                 print(f"{name} ({key[len('visible>='):]} visible): no targets")
                 continue
             print(f"{name} ({key[len('visible>='):]} visible, {row['targets']} targets, {s['estimates']} estimates): "
-                  f"AR {row['AR']:.3f} (MSSD {row['AR_MSSD']:.3f}, MSPD {row['AR_MSPD']:.3f}, VSD {row['AR_VSD']:.3f}); "
+                  f"AR {row['AR']:.3f} (MSSD {row['AR_MSSD']:.3f}, MSPD {row['AR_MSPD']:.3f}, "
+                  f"VSD {row['AR_VSD']:.3f}); "
                   f"ADD {row['ADD_recall']:.3f}, ADD-S {row['ADD-S_recall']:.3f}")
     dets = [d for d in scores["detections"] if d.get("source_instance") is not None]
     if dets:

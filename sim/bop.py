@@ -161,7 +161,8 @@ def export_bop(scene_dirs, out, *, poses=(), name="binpick"):
                 gray = img[..., 0]  # tone_map repeats the grey level in three channels
                 (root / "gray" / f"{c:06d}.png").write_bytes(encode_png(gray))
                 z = np.nan_to_num(s.truths[c].depth.astype(np.float64), nan=0.0) * 1e3 / DEPTH_SCALE
-                (root / "depth" / f"{c:06d}.png").write_bytes(encode_png(np.clip(np.rint(z), 0, 65535).astype(np.uint16)))
+                depth_png = encode_png(np.clip(np.rint(z), 0, 65535).astype(np.uint16))
+                (root / "depth" / f"{c:06d}.png").write_bytes(depth_png)
                 rows, rinfo = [], []
                 for j, inst in enumerate(s.instances):
                     Tc = inst.T_cam_obj[c]
@@ -170,7 +171,8 @@ def export_bop(scene_dirs, out, *, poses=(), name="binpick"):
                     visib = s.truths[c].instances == inst.id
                     (root / "mask_visib" / f"{c:06d}_{j:06d}.png").write_bytes(encode_png(visib.astype(np.uint8) * 255))
                     all_px = int(s.truths[c].silhouette_pixels[inst.id])
-                    rinfo.append({"bbox_obj": _bbox_of_projection(parts[inst.part], Tc, cam), "bbox_visib": _bbox(visib),
+                    rinfo.append({"bbox_obj": _bbox_of_projection(parts[inst.part], Tc, cam),
+                                  "bbox_visib": _bbox(visib),
                                   "px_count_all": all_px, "px_count_valid": all_px, "px_count_visib": int(visib.sum()),
                                   "visib_fract": float(inst.visible_fraction[c])})
                 gts[str(c)], gt_info[str(c)] = rows, rinfo

@@ -422,7 +422,8 @@ class DepthCheck:
         pix, z, n, zm = pix[have], z[have], n[have], zm[have]
         k = COARSE if coarse else 1.0
         close = np.abs(zm - z) <= k * VERIFY_DEPTH_M
-        normal_ok = ~self.solved[pix] | ((self.normals[pix] * n).sum(axis=1) >= np.cos(np.radians(k * VERIFY_NORMAL_DEG)))
+        cos = np.cos(np.radians(k * VERIFY_NORMAL_DEG))
+        normal_ok = ~self.solved[pix] | ((self.normals[pix] * n).sum(axis=1) >= cos)
         agree = close & normal_ok
         contra = (zm > z + k * VERIFY_BEHIND_M) | (close & ~normal_ok)
         hit = np.zeros(self.depth.shape, dtype=bool)
@@ -590,7 +591,8 @@ def read_region(model, maps, camera, label, brothers, *, check=None, mode="all")
     explained_labels = np.unique(maps.labels.ravel()[v["agreeing_pixels"]])
     ours = [int(b) for b in explained_labels if b > 0 and b != label
             and np.isin(np.flatnonzero(maps.labels.ravel() == b), v["agreeing_pixels"]).mean() >= 0.5]
-    return Detection(model.part.name, T, float(v["score"]), int(label), int(final), bool(ambiguous and final == attitude),
+    return Detection(model.part.name, T, float(v["score"]), int(label), int(final),
+                     bool(ambiguous and final == attitude),
                      trace, (int(label),) + tuple(ours), int(attitude))
 
 

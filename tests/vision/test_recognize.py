@@ -24,7 +24,8 @@ from tree.tree_file import save_tree
 from vision.maps import compute_maps
 from vision.recognize import Model, recognize
 
-TRAY = {"version": 1, "parts": [{"part": "holed_block", "count": 1}], "seed": 7, "bin": {"inner_size": [0.3, 0.2, 0.08]}}
+TRAY = {"version": 1, "parts": [{"part": "holed_block", "count": 1}], "seed": 7,
+        "bin": {"inner_size": [0.3, 0.2, 0.08]}}
 
 
 @pytest.fixture(scope="module")
@@ -181,7 +182,8 @@ def test_export_bop_writes_the_layout_in_millimetres(recognised, scene_dir, tree
     assert summary["obj_ids"] == {"holed_block": 1} and summary["results"] == 1
     gt = json.loads((out / "test" / "000001" / "scene_gt.json").read_text())
     T = scene.instances[0].T_cam_obj[1]
-    assert np.allclose(gt["1"][0]["cam_t_m2c"], T[:3, 3] * 1e3) and np.allclose(gt["1"][0]["cam_R_m2c"], T[:3, :3].ravel())
+    assert np.allclose(gt["1"][0]["cam_t_m2c"], T[:3, 3] * 1e3)
+    assert np.allclose(gt["1"][0]["cam_R_m2c"], T[:3, :3].ravel())
     cam = json.loads((out / "test" / "000001" / "scene_camera.json").read_text())["0"]
     assert np.allclose(cam["cam_K"], scene.cameras[0].K.ravel()) and cam["depth_scale"] == 0.1
     depth = cv2.imread(str(out / "test" / "000001" / "depth" / "000000.png"), cv2.IMREAD_UNCHANGED)
