@@ -16,6 +16,7 @@ deliberately. ``tests/test_accuracy.py`` fails when a part's AR drops by more th
 :data:`TOLERANCE` and prints every number that changed.
 """
 
+import json
 import time
 from pathlib import Path
 
@@ -63,7 +64,7 @@ def run_set(work, *, progress=None):
         if name not in parts:
             parts[name] = load_part(name)
             say(f"tree of {name}")
-            trees[name], _ = cached_tree(parts[name], sensor, samples=TREE_SAMPLES)
+            trees[name], _ = cached_tree(parts[name], sensor, cache=False, samples=TREE_SAMPLES)  # never a stale tree
         folder = Path(work) / f"{name}-{seed}"
         recipe = SceneRecipe(parts=(PartCount(name, COUNT),), seed=seed, bin=BinSpec(inner_size=BIN))
         try:
@@ -81,10 +82,13 @@ def run_set(work, *, progress=None):
         maps = compute_maps(scene.images, scene.cameras, scene.lights, scene.recipe.bin)
         rec = recognize(maps, scene.cameras[0], trees[name], parts[name], scene.recipe.bin)
         doc = poses_document(rec, folder, scene, trees[name], maps.labels, strategy="height")
+        json.dumps(doc, allow_nan=False)  # what binpick recognize writes must be plain JSON
         s = score_scene(scene, doc, {name: parts[name]}, trees={name: trees[name]})
         per.setdefault(name, []).append(s)
+    from sim.backend import mitsuba
+
     out = {"set": [list(x) for x in SET], "count": COUNT, "bin": list(BIN), "tree_samples": TREE_SAMPLES,
-           "parts": {}, "seconds": time.perf_counter() - t0}
+           "variant": mitsuba()[1], "parts": {}, "seconds": time.perf_counter() - t0}
     for name, scores in per.items():
         rows = [s["parts"][name]["visible>=0.1"] for s in scores]
         n = sum(r.get("targets", 0) for r in rows)
@@ -105,10 +109,28 @@ def run_set(work, *, progress=None):
     return out
 
 
+def read_baseline(path):
+    """The baseline at ``path``, checked: a JSON object with per-part numbers."""
+    from scenes.errors import InputError
+
+    try:
+        doc = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise InputError(f"--baseline {path}: cannot be read ({exc}); expected the baseline written by "
+                         "binpick accuracy --refresh (run from the repository's checkout)") from None
+    if not (isinstance(doc, dict) and isinstance(doc.get("parts"), dict)
+            and all(isinstance(v, dict) for v in doc["parts"].values())):
+        raise InputError(f"--baseline {path}: not a baseline (no per-part numbers); expected the file written by "
+                         "binpick accuracy --refresh")
+    return doc
+
+
 def compare(now, baseline, *, tolerance=TOLERANCE):
     """``(failures, changes)``: lines naming each part whose AR dropped by more than
     ``tolerance`` from ``baseline``, and every per-stage number that changed."""
     failures, changes = [], []
+    if baseline.get("variant") not in (None, now.get("variant")):
+        changes.append(f"Mitsuba variant: {baseline['variant']} -> {now.get('variant')} (images differ)")
     for name, old in baseline["parts"].items():
         new = now["parts"].get(name)
         if new is None:

@@ -536,12 +536,16 @@ def cmd_accuracy(args):
     import json
     import tempfile
 
-    from binpick.accuracy import TOLERANCE, baseline_path, compare, run_set
+    from binpick.accuracy import TOLERANCE, baseline_path, compare, read_baseline, run_set
     from scenes.files import atomic_write_text
 
     def progress(text):
         print(f"  {text}", file=sys.stderr, flush=True)
 
+    path = Path(args.baseline) if args.baseline else baseline_path()
+    baseline = None if args.refresh else read_baseline(path)  # a bad baseline fails before minutes of work
+    if args.refresh:
+        _out_file(path, "baseline", "--baseline")
     if args.work:
         if Path(args.work).exists() and not Path(args.work).is_dir():
             raise InputError(f"--work {args.work}: a file; expected a folder for the set's scenes")
@@ -554,17 +558,11 @@ def cmd_accuracy(args):
         ar = "n/a" if r["AR"] is None else f"{r['AR']:.3f}"
         print(f"{name}: AR {ar} over {r['targets']} targets; {r['correct']} of {r['detections']} detections "
               f"correct; attitude right {r['attitude_right']} (tree {r['tree_attitude_right']})")
-    path = Path(args.baseline) if args.baseline else baseline_path()
     if args.refresh:
         now = {k: v for k, v in now.items() if k != "seconds"}
         atomic_write_text(path, json.dumps(now, indent=2, sort_keys=True) + "\n")
         print(f"wrote {path}")
         return EXIT_OK
-    try:
-        baseline = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise InputError(f"--baseline {path}: cannot be read ({exc}); expected the baseline, written by "
-                         "binpick accuracy --refresh (run from the repository's checkout)") from None
     failures, changes = compare(now, baseline)
     for line in changes:
         print(f"  changed: {line}")

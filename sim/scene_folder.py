@@ -174,6 +174,10 @@ def render_instances(recipe, instances, preset="default", *, parts=None, drop_tr
     preset = quality(preset)
     if parts is None:
         parts = {pc.part: load_part(pc.part, units=pc.units, density=pc.density) for pc in recipe.parts}
+    ids = [int(i.id) for i in instances]
+    if ids != list(range(len(ids))):
+        raise InputError(f"instances: ids {ids[:8]}{'...' if len(ids) > 8 else ''}; expected 0, 1, ... in order "
+                         "(renumber the instances left after a pick)")
     unknown = sorted({i.part for i in instances} - set(parts))
     if unknown:
         raise InputError(f"instances: part {unknown[0]!r} is not among the recipe's parts "

@@ -4,11 +4,17 @@ number that changed; refresh the baseline deliberately with ``binpick accuracy -
 
 import json
 
+import pytest
+
 from binpick.accuracy import TOLERANCE, baseline_path, compare, run_set
 
 
 def test_accuracy_has_not_dropped_against_the_baseline(tmp_path):
+    from sim.backend import mitsuba
+
     baseline = json.loads(baseline_path().read_text())
+    if baseline.get("variant") not in (None, mitsuba()[1]):
+        pytest.skip(f"the baseline was rendered with {baseline['variant']}, this machine renders with {mitsuba()[1]}")
     now = run_set(tmp_path)
     failures, changes = compare(now, baseline)
     print("\n".join(["changed since the baseline:"] + changes if changes else ["nothing changed"]))

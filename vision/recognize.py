@@ -63,6 +63,7 @@ BIN_TOLERANCE_M = 0.004  # a region whose median point lies this close to the bi
 FLOOR_TILT_DEG = 15.0  # a region facing up within this ...
 FLOOR_SHARE = 0.3  # ... with this share of its points on the floor is the floor
 FLOOR_DEPTH_SHARE = 0.5  # ... and so is one where stereo gives depth to fewer than this share of its pixels
+FLOOR_HEIGHT_M = 0.01  # a level region lower than this (or half the part's smallest extent) may be the floor
 FLOOR_SPREAD_M = 0.02  # ... or whose heights scatter more than this (interquartile): a face is flat
 BROTHERS = 3  # the regions nearest the target (within the part's diameter) offered as its brothers
 INLIER_M = 0.002  # a region point within this of the fitted surface is explained
@@ -196,6 +197,7 @@ class Model:
         self.diameter = float(np.linalg.norm(part.mesh.extents))
         self.points, self.normals = surface_samples(part.mesh, MODEL_POINTS)
         self.dense_points, self.dense_normals = surface_samples(part.mesh, VERIFY_POINTS, seed=1)
+        self.symmetries = part.symmetry.rotations()
 
     def attitudes_of(self, classes):
         return [a for c in classes for a in self.members.get(c, [])]
@@ -213,34 +215,40 @@ def region_points(mask, depth, K, *, limit=REGION_POINTS):
     return rays * z[:, None]
 
 
-def bin_regions(maps, camera, bin_spec):
+def bin_regions(maps, camera, bin_spec, *, part_height=0.02):
     """Labels of the regions that are the bin, from the calibration: the bin's floor is the
-    world's z = 0 and its inside the box of ``bin_spec.inner_size`` about the world origin. A
-    region is the bin when the median of its points (stereo on the bare floor is sparse and
-    noisy, so the median) lies within :data:`BIN_TOLERANCE_M` of the floor or a wall, or
-    outside the inside (the walls' tops, the ground around), or when it faces up and
-    :data:`FLOOR_SHARE` of its points lie that close to the floor, or stereo fails on most of
-    it, or its heights scatter (the bare floor has no texture for stereo; a part's face is
-    textured by its shading and flat)."""
-    lx, ly, _ = bin_spec.inner_size
+    world's z = 0 and its inside the box of ``bin_spec.inner_size`` about the world origin.
+
+    With the median of a region's points (stereo on the bare floor is sparse and noisy, so
+    the median), a region is the bin when it lies within :data:`BIN_TOLERANCE_M` of a wall,
+    or outside the inside, no higher than the walls' tops (the walls, their tops, the ground
+    around); or when it faces up, lies lower than half ``part_height`` (the part's smallest
+    extent, or :data:`FLOOR_HEIGHT_M` for a thin part: no face of a part lying on the floor is
+    lower) and either lies on the floor,
+    has :data:`FLOOR_SHARE` of its points there, has stereo on under
+    :data:`FLOOR_DEPTH_SHARE` of its pixels, or has heights that scatter (the bare floor has
+    no texture for stereo)."""
+    lx, ly, h = bin_spec.inner_size
     T = camera.T_world_cam
+    tol = BIN_TOLERANCE_M
     out = []
     for r in maps.regions:
         mask = maps.labels == r.label
         p = region_points(mask, maps.depth, camera.K, limit=600)
         level = (T[:3, :3] @ r.mean_normal)[2] >= np.cos(np.radians(FLOOR_TILT_DEG))
-        if level and np.isfinite(maps.depth[mask]).mean() < FLOOR_DEPTH_SHARE:
-            out.append(r.label)  # a level region where stereo mostly fails: the bare floor
-            continue
         if len(p) < 10:
+            if level:
+                out.append(r.label)  # a level region with next to no stereo: the bare floor
             continue
         w = p @ T[:3, :3].T + T[:3, 3]
         x, y, z = np.median(w, axis=0)
-        tol = BIN_TOLERANCE_M
-        if (abs(z) <= tol or abs(abs(x) - lx / 2) <= tol or abs(abs(y) - ly / 2) <= tol
-                or abs(x) > lx / 2 + tol or abs(y) > ly / 2 + tol
-                or (level and (np.mean(np.abs(w[:, 2]) <= tol) >= FLOOR_SHARE
-                               or np.subtract(*np.percentile(w[:, 2], [75, 25])) > FLOOR_SPREAD_M))):
+        if z <= h + tol and (abs(abs(x) - lx / 2) <= tol or abs(abs(y) - ly / 2) <= tol
+                             or abs(x) > lx / 2 + tol or abs(y) > ly / 2 + tol):
+            out.append(r.label)
+        elif level and z < max(part_height / 2, FLOOR_HEIGHT_M) and (
+                abs(z) <= tol or np.mean(np.abs(w[:, 2]) <= tol) >= FLOOR_SHARE
+                or np.isfinite(maps.depth[mask]).mean() < FLOOR_DEPTH_SHARE
+                or np.subtract(*np.percentile(w[:, 2], [75, 25])) > FLOOR_SPREAD_M):
             out.append(r.label)
     return out
 
@@ -270,14 +278,14 @@ def classify(model, features, edges, view):
         if node.kind == "split":
             x = float(np.asarray(features[node.rule], dtype=np.float64)[node.component])
             child = node.route(features)
-            trace.append({"node": "split", "rule": node.rule, "component": node.component, "value": x,
-                          "threshold": node.threshold, "went": "below" if x < node.threshold else "above"})
+            trace.append({"node": "split", "rule": node.rule, "component": node.component, "value": _num(x),
+                          "threshold": _num(node.threshold), "went": "below" if x < node.threshold else "above"})
             node = child
             continue
         groups = [model.attitudes_of(c.attitudes) for c in node.children]
         scores = attitude_scores(*edges, view, {a: model.regions[a] for g in groups for a in g}, rule=node.rule)
         k = best_group(scores, groups)
-        trace.append({"node": "compare", "rule": node.rule, "scores": {f"S{a + 1}": scores[a] for a in scores},
+        trace.append({"node": "compare", "rule": node.rule, "scores": {f"S{a + 1}": _num(scores[a]) for a in scores},
                       "went": None if k is None else f"side {k}"})
         if k is None:  # undecided: both sides stay
             return _by_edges(model, node.attitudes, edges, view, trace)
@@ -291,13 +299,19 @@ def classify(model, features, edges, view):
     return _by_edges(model, node.attitudes, edges, view, trace)
 
 
+def _num(x):
+    """A float for a trace (plain JSON): None where not finite."""
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
 def _by_edges(model, classes, edges, view, trace):
     """The attitude of ``classes`` whose edges explain the region best (L5), not decisive."""
     attitudes = model.attitudes_of(classes)
     scores = attitude_scores(*edges, view, {a: model.regions[a] for a in attitudes})
     finite = [a for a in attitudes if np.isfinite(scores[a])]
     best = max(finite, key=lambda a: (scores[a], -a)) if finite else attitudes[0]
-    trace.append({"node": "guess", "rule": "L5", "scores": {f"S{a + 1}": scores[a] for a in attitudes},
+    trace.append({"node": "guess", "rule": "L5", "scores": {f"S{a + 1}": _num(scores[a]) for a in attitudes},
                   "chose": f"S{best + 1}"})
     return best, True, trace
 
@@ -571,7 +585,12 @@ def read_region(model, maps, camera, label, brothers, *, check=None, mode="all")
     if not candidates:
         return Rejection(label, f"read as S{attitude + 1}, but no work region of it gives an attitude for this "
                                 "region (its axis along its normal)", trace)
-    brother_views = [region_view(maps.labels, b, normals, maps.depth, K) for b in brothers]
+    brother_views = []
+    for b in brothers:  # a brother that cannot be measured (seen edge-on) is left out
+        try:
+            brother_views.append(region_view(maps.labels, b, normals, maps.depth, K))
+        except InputError:
+            continue
     way = model.tree.attitude(attitude).determination.get("choice")
     k, how = determine(way, candidates, edges, view, brother_views, regions)
     c = candidates[k]
@@ -589,8 +608,9 @@ def read_region(model, maps, camera, label, brothers, *, check=None, mode="all")
     T, final, v, info = verify(model, check, view, region, T, attitude, mode=mode)
     trace.append({"step": "verification", **info})
     explained_labels = np.unique(maps.labels.ravel()[v["agreeing_pixels"]])
+    with_depth = np.isfinite(maps.depth.ravel())
     ours = [int(b) for b in explained_labels if b > 0 and b != label
-            and np.isin(np.flatnonzero(maps.labels.ravel() == b), v["agreeing_pixels"]).mean() >= 0.5]
+            and np.isin(np.flatnonzero((maps.labels.ravel() == b) & with_depth), v["agreeing_pixels"]).mean() >= 0.5]
     return Detection(model.part.name, T, float(v["score"]), int(label), int(final),
                      bool(ambiguous and final == attitude),
                      trace, (int(label),) + tuple(ours), int(attitude))
@@ -612,12 +632,18 @@ def brothers_of(maps, camera, label, candidates, diameter, *, count=BROTHERS):
     return [k for _, k in sorted(near)[:count]]
 
 
-def suppress(detections, diameter, *, reach=0.3):
-    """``(kept, merged)``: ``detections`` by descending score, each dropped when its part's
-    centre lies within ``reach`` of the diameter of a better one's (two regions of one part)."""
+def suppress(detections, diameter, vertices, symmetries, *, reach=0.2):
+    """``(kept, merged)``: ``detections`` by descending score, each dropped when a better one
+    puts the part in nearly the same place (MSSD between the two poses, through the part's
+    ``symmetries``, under ``reach`` of the diameter: two regions of one part, read alike);
+    two parts side by side stay two."""
+    from sim.metrics import mssd
+
     kept, merged = [], []
     for d in sorted(detections, key=lambda d: (-d.score, d.region)):
-        near = [k for k in kept if np.linalg.norm(k.T_cam_obj[:3, 3] - d.T_cam_obj[:3, 3]) < reach * diameter]
+        near = [k for k in kept if np.linalg.norm(k.T_cam_obj[:3, 3] - d.T_cam_obj[:3, 3]) < reach * diameter
+                and mssd(d.T_cam_obj[:3, :3], d.T_cam_obj[:3, 3], k.T_cam_obj[:3, :3], k.T_cam_obj[:3, 3], vertices,
+                         symmetries) < reach * diameter]
         if near:
             merged.append((d, near[0]))
         else:
@@ -664,7 +690,7 @@ def recognize(maps, camera, tree, part, bin_spec, *, strategy="height", limit=No
         raise InputError(f"verify: {verify_mode!r}; expected one of {', '.join(VERIFY_MODES)}")
     t0 = time.perf_counter()
     model = Model(tree, part)
-    on_bin = bin_regions(maps, camera, bin_spec)
+    on_bin = bin_regions(maps, camera, bin_spec, part_height=float(np.min(part.mesh.extents)))
     least = tree.sensor.min_face_pixels
     rejected = [Rejection(r.label, f"{r.area} pixels, under the {least} a detectable face needs")
                 for r in maps.regions if r.label not in on_bin and r.area < least]
@@ -683,7 +709,7 @@ def recognize(maps, camera, tree, part, bin_spec, *, strategy="height", limit=No
         if isinstance(out, Detection) and out.score >= CONSUME_SCORE:
             for b in out.regions[1:]:
                 consumed.setdefault(b, label)
-    kept, merged = suppress(found, model.diameter)
+    kept, merged = suppress(found, model.diameter, np.asarray(part.mesh.vertices), model.symmetries)
     rejected += [Rejection(d.region, f"the same part as region {better.region}'s detection, which scored higher "
                                      f"({better.score:.2f} against {d.score:.2f})", d.trace) for d, better in merged]
     world = {i: obstacles(d, maps, camera, candidates, model.diameter) for i, d in enumerate(kept)}

@@ -87,7 +87,7 @@ def test_the_trace_names_the_rules_applied(recognised, tree, part):
     json.dumps(trace)  # a trace is plain JSON
     # walk the tree again with the region's own features: the trace must name the nodes passed
     cam = scene.cameras[0]
-    on_bin = bin_regions(maps, cam, scene.recipe.bin)
+    on_bin = bin_regions(maps, cam, scene.recipe.bin, part_height=float(np.min(part.mesh.extents)))
     candidates = [r.label for r in maps.regions if r.label not in on_bin and r.area >= tree.sensor.min_face_pixels]
     model = Model(tree, part)
     brothers = brothers_of(maps, cam, d.region, candidates, model.diameter)
@@ -268,3 +268,10 @@ def test_the_recognition_picture_outlines_each_detection_in_its_colour():
     red = (img[..., 0] > 180) & (img[..., 1] < 120)
     assert green[5:35, 5:35].any() and not green[:, 40:].any()
     assert red[25:55, 40:75].any() and not red[:, :35].any()
+
+
+def test_placed_instances_must_be_numbered_in_order(part):
+    recipe = SceneRecipe.from_dict(TRAY)
+    with pytest.raises(InputError, match="expected 0, 1, ... in order"):
+        render_instances(recipe, [Instance(1, "holed_block", np.eye(4))], Quality("t", 64, 48, 4, 3),
+                         parts={"holed_block": part})
