@@ -275,3 +275,28 @@ def test_placed_instances_must_be_numbered_in_order(part):
     with pytest.raises(InputError, match="expected 0, 1, ... in order"):
         render_instances(recipe, [Instance(1, "holed_block", np.eye(4))], Quality("t", 64, 48, 4, 3),
                          parts={"holed_block": part})
+
+
+def test_scoring_matches_each_estimate_to_its_own_instance_among_several(part, tmp_path):
+    """Two blocks side by side: the truth, given in the other order, scores AR 1; an estimate
+    moved onto the other block's place is matched to that block, and the first block is then
+    missed."""
+    recipe = SceneRecipe.from_dict(dict(TRAY, parts=[{"part": "holed_block", "count": 2}]))
+    lowest = -np.asarray(part.mesh.vertices)[:, 2].min()
+    poses = [make_transform(axis_angle_matrix(np.array([0.0, 0.0, 1.0]), a), [x, 0.0, lowest])
+             for a, x in ((0.3, -0.05), (1.2, 0.05))]
+    scene = render_instances(recipe, [Instance(k, "holed_block", T) for k, T in enumerate(poses)],
+                             Quality("t", 160, 120, 4, 3), parts={"holed_block": part})
+    out = tmp_path / "two"
+    write_scene(scene, out)
+    scene = load_scene(out)
+    T = [scene.instances[k].T_cam_obj[0] for k in (0, 1)]
+
+    def doc(*poses_and_scores):
+        return {"camera": "cam0", "detections": [{"part": "holed_block", "T_cam_obj": P.tolist(), "score": s}
+                                                 for P, s in poses_and_scores]}
+
+    both = score_scene(scene, doc((T[1], 0.9), (T[0], 0.8)), {"holed_block": part})["parts"]["holed_block"]
+    assert both["visible>=0.1"]["targets"] == 2 and both["visible>=0.1"]["AR"] == 1.0
+    one = score_scene(scene, doc((T[1], 0.9), (T[1], 0.8)), {"holed_block": part})["parts"]["holed_block"]
+    assert one["visible>=0.1"]["AR_MSSD"] == 0.5  # two estimates of block 1: one matched, block 0 missed
