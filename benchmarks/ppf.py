@@ -34,12 +34,12 @@ def ppf_python():
 def scene_points(depth, camera, bin_spec, *, step=2):
     """``(N, 3)`` camera-frame points (metres) of the stereo depth map, every ``step`` pixels,
     without the bin (module docstring)."""
+    from vision.interpretation import region_points
+
     lx, ly, _ = bin_spec.inner_size
-    v, u = np.mgrid[0:depth.shape[0]:step, 0:depth.shape[1]:step]
-    z = depth[v, u]
-    ok = np.isfinite(z)
-    rays = np.stack([u[ok], v[ok], np.ones(ok.sum())], axis=1) @ np.linalg.inv(camera.K).T
-    p = rays * z[ok][:, None]
+    grid = np.zeros(depth.shape, dtype=bool)
+    grid[::step, ::step] = True
+    p = region_points(grid, depth, camera.K)
     T = camera.T_world_cam
     w = p @ T[:3, :3].T + T[:3, 3]
     keep = ((w[:, 2] > BIN_CUT_M) & (np.abs(w[:, 0]) < lx / 2 - BIN_CUT_M) & (np.abs(w[:, 1]) < ly / 2 - BIN_CUT_M))

@@ -54,6 +54,15 @@ class Part:
         return float(self.mesh.volume)
 
     @property
+    def diameter(self):
+        """Metres: the largest distance between two of the part's vertices (BOP's diameter)."""
+        from scipy.spatial import ConvexHull
+        from scipy.spatial.distance import pdist
+
+        v = np.asarray(self.mesh.vertices, dtype=np.float64)
+        return float(pdist(v[ConvexHull(v).vertices]).max())
+
+    @property
     def mass(self):
         """Kilograms."""
         return self.volume * self.density

@@ -71,11 +71,9 @@ def _bbox(mask):
 
 def models_info(part):
     """``dict``: BOP's ``models_info`` entry of a part (mm)."""
-    from sim.score import _diameter
-
     v = np.asarray(part.mesh.vertices, dtype=np.float64) * 1e3
     lo, size = v.min(axis=0), v.max(axis=0) - v.min(axis=0)
-    info = {"diameter": _diameter(part) * 1e3, "min_x": lo[0], "min_y": lo[1], "min_z": lo[2],
+    info = {"diameter": part.diameter * 1e3, "min_x": lo[0], "min_y": lo[1], "min_z": lo[2],
             "size_x": size[0], "size_y": size[1], "size_z": size[2]}
     sym = part.symmetry
     if sym.discrete:

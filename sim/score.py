@@ -199,7 +199,7 @@ def score_scene(scene, doc, parts, *, trees=None, min_visible=0.1, camera=0):
                              f"({', '.join(sorted(parts))})")
         part = parts[name]
         sym = scoring_rotations(part)
-        diameter = _diameter(part)
+        diameter = part.diameter
         verts = np.asarray(part.mesh.vertices, dtype=np.float64)
         pts, _ = surface_samples(part.mesh, ADD_POINTS)
         gts = [i for i in scene.instances if i.part == name and i.visible_fraction[camera] > 0]
@@ -274,15 +274,6 @@ def scoring_rotations(part):
     """The part's symmetry rotations as BOP samples them: continuous axes every
     :data:`CONTINUOUS_STEP_DEG` (so an estimate right up to the symmetry scores near zero)."""
     return part.symmetry.rotations(continuous_step_deg=CONTINUOUS_STEP_DEG)
-
-
-def _diameter(part):
-    """Metres: the largest distance between two of the part's vertices (BOP's diameter)."""
-    from scipy.spatial import ConvexHull
-    from scipy.spatial.distance import pdist
-
-    v = np.asarray(part.mesh.vertices, dtype=np.float64)
-    return float(pdist(v[ConvexHull(v).vertices]).max())
 
 
 def _source(detection, instances, cam):

@@ -123,15 +123,24 @@ def _class_centres(classes, depth, K):
                      else np.full(3, np.nan) for c in range(4)])
 
 
+def region_points(mask, depth, K, *, limit=None):
+    """``(N, 3) float64``: the camera-frame surface points of the pixels of ``mask`` with a
+    depth (``depth`` (H, W) z-depth, NaN where none; ``K`` the intrinsics), row-major, evenly
+    subsampled to ``limit`` when given."""
+    v, u = np.nonzero(np.asarray(mask) & np.isfinite(depth))
+    if limit is not None and len(u) > limit:
+        keep = np.linspace(0, len(u) - 1, limit).round().astype(int)
+        v, u = v[keep], u[keep]
+    z = np.asarray(depth, dtype=np.float64)[v, u]
+    rays = np.stack([u, v, np.ones(len(u))], axis=1) @ np.linalg.inv(np.asarray(K, dtype=np.float64)).T
+    return rays * z[:, None]
+
+
 def surface_centre(mask, depth, K):
     """``(3,) float64``: the mean of the surface points of the pixels of ``mask`` with a depth,
     metres, camera frame (``depth`` (H, W) z-depth; ``K`` the intrinsics); NaN when none has."""
-    v, u = np.nonzero(np.asarray(mask) & np.isfinite(depth))
-    if not len(u):
-        return np.full(3, np.nan)
-    z = np.asarray(depth, dtype=np.float64)[v, u]
-    rays = np.stack([u, v, np.ones(len(u))], axis=1) @ np.linalg.inv(np.asarray(K, dtype=np.float64)).T
-    return (rays * z[:, None]).mean(axis=0)
+    p = region_points(mask, depth, K)
+    return p.mean(axis=0) if len(p) else np.full(3, np.nan)
 
 
 @dataclass(frozen=True, eq=False)
@@ -290,6 +299,15 @@ def interpretations(observed, regions, *, count=A4_CANDIDATES, slack=REGION_SLAC
         except InputError:
             continue
     return out
+
+
+def pose(candidate, target):
+    """``(4, 4) float64`` T_cam_obj of ``candidate`` for the observed ``target``: its attitude,
+    placed so that its work region's centre falls on the target's (:func:`placed`)."""
+    T = np.eye(4)
+    T[:3, :3] = candidate.R_cam_obj
+    T[:3, 3] = placed(candidate, target, np.zeros(3))
+    return T
 
 
 BROTHER_REACH = 0.5  # a brother region matches a predicted one within this times the latter's sqrt(area)

@@ -4,7 +4,6 @@ import numpy as np
 
 from scenes.library import load_part
 from sim.bop import models_info
-from sim.score import _diameter
 
 
 def test_models_info_lists_the_symmetries_in_millimetres():
@@ -18,6 +17,6 @@ def test_models_info_lists_the_symmetries_in_millimetres():
     assert np.isclose(np.linalg.norm(axis["axis"]), 1.0) and axis["offset"] == [0.0, 0.0, 0.0]
     part = load_part("holed_block")
     block = models_info(part)
-    assert block["diameter"] == np.float64(_diameter(part) * 1e3) and 70 < block["diameter"] < 80  # mm
+    assert block["diameter"] == np.float64(part.diameter * 1e3) and 70 < block["diameter"] < 80  # mm
     assert np.allclose([block["size_x"], block["size_y"], block["size_z"]], part.extents_mm)
     assert "symmetries_discrete" not in block and "symmetries_continuous" not in block

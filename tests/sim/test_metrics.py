@@ -104,11 +104,11 @@ def test_bad_poses_are_refused_in_one_line():
 
 def test_a_turn_about_a_continuous_axis_scores_as_bop_samples_it():
     from scenes.library import load_part
-    from sim.score import _diameter, scoring_rotations
+    from sim.score import scoring_rotations
 
     part = load_part("flanged_cylinder")
     (axis,) = part.symmetry.continuous
-    d = _diameter(part)
+    d = part.diameter
     v = np.asarray(part.mesh.vertices)
     turned = R0 @ axis_angle_matrix(np.asarray(axis), np.radians(37.3))  # right up to the symmetry
     # BOP's sampling (315 turns) leaves under 0.005 of the diameter; every 10 deg would leave far more

@@ -90,7 +90,7 @@ def test_the_trace_names_the_rules_applied(recognised, tree, part):
     on_bin = bin_regions(maps, cam, scene.recipe.bin, part_height=float(np.min(part.mesh.extents)))
     candidates = [r.label for r in maps.regions if r.label not in on_bin and r.area >= tree.sensor.min_face_pixels]
     model = Model(tree, part)
-    brothers = brothers_of(maps, cam, d.region, candidates, model.diameter)
+    brothers = brothers_of(maps, cam, d.region, candidates, model.span)
     by_label = {r.label: r for r in maps.regions}
     features = region_description(maps.labels, [by_label[d.region]] + [by_label[b] for b in brothers], d.region,
                                   maps.needles[0].normals, maps.depth, cam.K, model.egi)

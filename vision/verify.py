@@ -1,0 +1,292 @@
+"""Verification and refinement of a region's candidate poses against the measured maps: step 4
+of :mod:`vision.recognize` (not in the paper).
+
+- :class:`DepthCheck`: the part's predicted depth map for a pose, compared with the stereo depth
+  map and the needle map (:meth:`DepthCheck.score`), and the fit of a pose to them
+  (:meth:`DepthCheck.fit`, a projective point-to-plane ICP pulled onto the measured normals);
+- :func:`hypotheses` and :func:`verify`: the poses to choose among (the tree's answer first) and
+  the choice;
+- :func:`refine` and :func:`explained`: without verification, an ICP of the part's surface onto
+  the target region's points, and the share of them it explains.
+"""
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from scenes.errors import InputError
+from scenes.transforms import axis_angle_matrix, invert_transform, make_transform, rotation_angle
+from vision.attitude import attitude_from_region
+from vision.interpretation import Interpretation, inertia_distance, interpretations, pose
+
+INLIER_M = 0.002  # a region point within this of the fitted surface is explained
+ICP_ITERATIONS = 12
+ICP_MAX_SHIFT_M = 0.01  # the refinement is refused beyond this shift of the region's centre ...
+ICP_MAX_TURN_DEG = 12.0  # ... or this turn
+ICP_DAMPING = 1e-3  # Levenberg damping of the ICP's normal equations, relative to their trace
+VERIFY_POINTS = 40000  # CAD surface samples for the predicted depth map
+VERIFY_DEPTH_M = 0.006  # predicted and measured depth agree within this (stereo is off by 2-5 mm on some parts)
+VERIFY_BEHIND_M = 0.012  # the measured surface this far behind the predicted one contradicts it
+VERIFY_NORMAL_DEG = 25.0  # ... and, where the needle map has a normal, the normals within this
+VERIFY_CONTRADICTION = 2.0  # a contradicting pixel weighs this many agreeing ones
+VERIFY_REFINED = 6  # the best-verified hypotheses refined by the fit, then verified again
+VERIFY_MODES = ("none", "attitude", "all", "sweep")
+SWEEP_DEG = 15.0  # the sweep's turns about the observed normal
+COARSE = 1.5  # the coarse check's tolerances, times the fine ones
+FIT_ITERATIONS = 6  # the fit of a hypothesis to the depth map
+FIT_GATE_M = 0.008  # ... pairs a predicted and a measured point this close in depth
+FIT_GATE_DEG = 30.0  # ... whose normals are this close
+FIT_NORMAL_WEIGHT = 0.05  # metres per radian: the fit weighs a needle's 1 deg like 0.9 mm of depth
+FIT_MAX_SHIFT_M = 0.015  # a fit that moves the part farther than this ...
+FIT_MAX_TURN_DEG = 20.0  # ... or turns it more is refused (it slid onto a neighbour)
+VERIFY_INERTIA = 0.5  # in "all", attitudes whose nearest work region is this close in face inertia
+
+
+def _damped_step(A, b, T):
+    """``T`` moved by the small turn and shift that minimise ``|A x - b|^2`` (``x = [w, dt]``,
+    ``dR = I + [w]x``), Levenberg-damped by :data:`ICP_DAMPING` so that what the rows do not
+    constrain stays put; and the size of the step ``(angle, shift)``."""
+    H = A.T @ A
+    x = np.linalg.solve(H + ICP_DAMPING * np.trace(H) / 6 * np.eye(6), A.T @ b)
+    angle = float(np.linalg.norm(x[:3]))
+    dR = axis_angle_matrix(x[:3] / angle, angle) if angle > 1e-12 else np.eye(3)
+    return make_transform(dR, x[3:]) @ T, angle, float(np.linalg.norm(x[3:]))
+
+
+def _turn_deg(T_a, T_b):
+    """Degrees between the rotations of two poses."""
+    return float(np.degrees(rotation_angle(T_a[:3, :3] @ T_b[:3, :3].T)))
+
+
+def refine(T_cam_obj, observed, model_points, model_normals, *, iterations=ICP_ITERATIONS):
+    """``(T_cam_obj, info)``: the pose after a damped point-to-plane ICP of the model surface
+    (object-frame samples and normals) onto the ``observed`` camera-frame points
+    (:mod:`vision.recognize`, step 4). ``info``: the RMS before and after, the shift and turn it made, and
+    whether it was kept."""
+    T0 = np.asarray(T_cam_obj, dtype=np.float64)
+    if len(observed) < 10:
+        return T0, {"kept": False, "reason": "fewer than 10 region points with depth"}
+
+    def residuals(T):
+        q = model_points @ T[:3, :3].T + T[:3, 3]
+        n = model_normals @ T[:3, :3].T
+        facing = (n * q).sum(axis=1) < 0  # seen from the camera at the origin
+        if facing.sum() < 10:
+            return None
+        q, n = q[facing], n[facing]
+        d, j = cKDTree(q).query(observed)
+        return q[j], n[j], d
+
+    T, first = T0.copy(), None
+    for _ in range(iterations):
+        r = residuals(T)
+        if r is None:
+            break
+        q, n, d = r
+        if first is None:
+            first = float(np.sqrt(np.mean(np.minimum(d, 3 * INLIER_M) ** 2)))
+        keep = d <= max(3 * INLIER_M, 2.5 * float(np.median(d)))
+        q, n, p = q[keep], n[keep], observed[keep]
+        if len(p) < 10:
+            break
+        # minimise sum (n . (dR q + dt - p))^2 over a small turn w (dR = I + [w]x) and shift dt,
+        # the model moving onto the points: row [q x n, n], target n . (p - q)
+        T, angle, shift = _damped_step(np.hstack([np.cross(q, n), n]), (n * (p - q)).sum(axis=1), T)
+        if angle < 1e-5 and shift < 1e-6:
+            break
+    r = residuals(T)
+    if r is None or first is None:
+        return T0, {"kept": False, "reason": "no model surface faces the camera"}
+    last = float(np.sqrt(np.mean(np.minimum(r[2], 3 * INLIER_M) ** 2)))
+    centre = observed.mean(axis=0)
+    moved = invert_transform(T0) @ np.append(centre, 1.0)
+    shift = float(np.linalg.norm((T @ moved)[:3] - centre))
+    turn = _turn_deg(T, T0)
+    kept = bool(last < first and shift <= ICP_MAX_SHIFT_M and turn <= ICP_MAX_TURN_DEG)
+    info = {"kept": kept, "rms_before_m": first, "rms_after_m": last, "shift_m": shift, "turn_deg": turn}
+    return (T if kept else T0), info
+
+
+def explained(T_cam_obj, points, model_points, model_normals):
+    """``float`` in [0, 1]: the share of the camera-frame ``points`` within :data:`INLIER_M` of
+    the model surface at ``T_cam_obj``."""
+    if not len(points):
+        return 0.0
+    q = model_points @ T_cam_obj[:3, :3].T + T_cam_obj[:3, 3]
+    n = model_normals @ T_cam_obj[:3, :3].T
+    d, j = cKDTree(q).query(points)
+    plane = np.abs(((points - q[j]) * n[j]).sum(axis=1))
+    return float(np.mean((plane <= INLIER_M) & (d <= 3 * INLIER_M + 0.003)))
+
+
+class DepthCheck:
+    """Verification of a pose against the measured maps: the part's predicted depth map (its
+    CAD surface samples facing the camera, nearest per pixel) compared with the stereo depth
+    map, and its normals with the needle map.
+
+    Per predicted pixel with a measured depth: it *agrees* when the depths are within
+    :data:`VERIFY_DEPTH_M` and the normals within :data:`VERIFY_NORMAL_DEG` where the needle
+    map has one; it *contradicts* when the measured surface lies :data:`VERIFY_BEHIND_M`
+    farther (the sensor sees through where the part would be) or the normals disagree; a
+    nearer measured surface occludes it and says nothing. The coarse check (for hypotheses not
+    yet fitted) uses a quarter of the samples and :data:`COARSE` times the tolerances.
+    """
+
+    def __init__(self, model, maps, camera):
+        self.K = np.asarray(camera.K, dtype=np.float64)
+        self.shape = maps.depth.shape
+        self.depth = np.asarray(maps.depth, dtype=np.float64).ravel()
+        n = maps.needles[0]
+        self.normals = np.asarray(n.normals, dtype=np.float64).reshape(-1, 3)
+        self.solved = np.asarray(n.solved, dtype=bool).ravel()
+        self.points, self.point_normals = model.dense_points, model.dense_normals
+
+    def predict(self, T, *, coarse=False):
+        """``(pixels, z, normals)``: the predicted depth map at pose ``T`` (flat pixel indices)."""
+        step = 4 if coarse else 1
+        q = self.points[::step] @ T[:3, :3].T + T[:3, 3]
+        n = self.point_normals[::step] @ T[:3, :3].T
+        keep = ((n * q).sum(axis=1) < 0) & (q[:, 2] > 1e-3)
+        q, n = q[keep], n[keep]
+        uv = q @ self.K.T
+        u = np.rint(uv[:, 0] / uv[:, 2]).astype(np.int64)
+        v = np.rint(uv[:, 1] / uv[:, 2]).astype(np.int64)
+        h, w = self.shape
+        inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        pix, z, n = v[inside] * w + u[inside], q[inside, 2], n[inside]
+        order = np.lexsort((z, pix))  # per pixel, the nearest sample first
+        pix, z, n = pix[order], z[order], n[order]
+        first = np.concatenate([[True], pix[1:] != pix[:-1]]) if len(pix) else np.zeros(0, dtype=bool)
+        return pix[first], z[first], n[first]
+
+    def score(self, T, region, *, coarse=False):
+        """``dict``: the verification of pose ``T`` for the target ``region`` (flat pixel indices,
+        sorted): ``score`` = (agreeing less :data:`VERIFY_CONTRADICTION` times contradicting
+        pixels) over the predicted pixels, times the share of the region's pixels it covers
+        with agreement; 0 at worst."""
+        pix, z, n = self.predict(T, coarse=coarse)
+        predicted = len(pix)
+        zm = self.depth[pix]
+        have = np.isfinite(zm)
+        pix, z, n, zm = pix[have], z[have], n[have], zm[have]
+        k = COARSE if coarse else 1.0
+        close = np.abs(zm - z) <= k * VERIFY_DEPTH_M
+        cos = np.cos(np.radians(k * VERIFY_NORMAL_DEG))
+        normal_ok = ~self.solved[pix] | ((self.normals[pix] * n).sum(axis=1) >= cos)
+        agree = close & normal_ok
+        contra = (zm > z + k * VERIFY_BEHIND_M) | (close & ~normal_ok)
+        hit = np.zeros(self.depth.shape, dtype=bool)
+        hit[pix[agree]] = True
+        covered = float(hit[region].mean()) if len(region) else 0.0
+        if coarse:  # a quarter of the samples leave gaps: count a region pixel next to an agreeing one
+            covered = min(1.0, covered * 4 / (1 + 3 * covered)) if covered < 1 else 1.0
+        base = (int(agree.sum()) - VERIFY_CONTRADICTION * int(contra.sum())) / max(predicted, 1)
+        return {"score": float(max(base, 0.0) * covered), "agree": int(agree.sum()), "contradict": int(contra.sum()),
+                "predicted": predicted, "region_covered": covered, "agreeing_pixels": pix[agree]}
+
+
+    def fit(self, T, *, iterations=FIT_ITERATIONS, coarse=True, anchor=None):
+        """``T`` moved onto the measured depth map: a point-to-plane ICP whose pairs are the
+        predicted pixels and the measured points in the same pixels (projective association),
+        gated at :data:`FIT_GATE_M` and the normals' :data:`FIT_GATE_DEG`, damped as
+        :func:`refine`; all the part's visible faces take part, not the target region's only.
+        Where the needle map has a normal, the predicted normal is also pulled onto it
+        (:data:`FIT_NORMAL_WEIGHT`): photometric stereo gives orientation better than stereo
+        depth, which is off by millimetres on some faces.
+        A fit that moves the part more than :data:`FIT_MAX_SHIFT_M` or :data:`FIT_MAX_TURN_DEG`
+        from ``anchor`` (default: ``T``) is refused (``T`` comes back unchanged)."""
+        Kinv = np.linalg.inv(self.K)
+        h, w = self.shape
+        T0 = np.asarray(T, dtype=np.float64)
+        T = T0.copy()
+        for _ in range(iterations):
+            pix, z, n = self.predict(T, coarse=coarse)
+            zm = self.depth[pix]
+            ok = np.isfinite(zm) & (np.abs(zm - z) <= FIT_GATE_M)
+            ok &= ~self.solved[pix] | ((self.normals[pix] * n).sum(axis=1) >= np.cos(np.radians(FIT_GATE_DEG)))
+            if ok.sum() < 20:
+                break
+            pix, z, n, zm = pix[ok], z[ok], n[ok], zm[ok]
+            uv1 = np.stack([pix % w, pix // w, np.ones(len(pix))], axis=1).astype(np.float64)
+            rays = uv1 @ Kinv.T
+            p, q = rays * zm[:, None], rays * z[:, None]
+            A = np.hstack([np.cross(q, n), n])
+            b = (n * (p - q)).sum(axis=1)
+            # the needle map's normals where it has them: n_obs - n = w x n (a turn only)
+            s = self.solved[pix]
+            if s.any():
+                ns, no = n[s], self.normals[pix[s]]
+                An = np.zeros((3 * len(ns), 6))
+                An[:, :3] = -FIT_NORMAL_WEIGHT * np.stack([_skew(v) for v in ns]).reshape(-1, 3)
+                A = np.vstack([A, An])
+                b = np.concatenate([b, FIT_NORMAL_WEIGHT * (no - ns).ravel()])
+            T, angle, shift = _damped_step(A, b, T)
+            if angle < 1e-4 and shift < 1e-5:
+                break
+        A = T0 if anchor is None else np.asarray(anchor, dtype=np.float64)
+        moved = np.linalg.norm(T[:3, 3] - A[:3, 3])
+        return T if moved <= FIT_MAX_SHIFT_M and _turn_deg(T, A) <= FIT_MAX_TURN_DEG else T0
+
+
+def _skew(v):
+    """``(3, 3)``: the cross-product matrix of ``v`` (``_skew(v) @ u == v x u``)."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def _distinct_poses(poses, *, degrees=3.0, metres=0.003):
+    """Indices of ``poses`` ((4, 4) each) with near repeats (within the turn and shift) left out."""
+    keep = []
+    for k, T in enumerate(poses):
+        if not any(_turn_deg(T, poses[j]) <= degrees and np.linalg.norm(T[:3, 3] - poses[j][:3, 3]) <= metres
+                   for j in keep):
+            keep.append(k)
+    return keep
+
+
+def hypotheses(model, view, first, attitude, mode):
+    """``(hypotheses, attitudes)``: the poses verification chooses among, each ``(T, attitude,
+    rule)``, the tree's answer ``first`` first (:mod:`vision.recognize`, step 4)."""
+    hyps = [(first, attitude, "tree")]
+    if mode == "attitude":
+        attitudes = [attitude]
+    else:
+        attitudes = [a for a in sorted(model.regions) if a == attitude or min(
+            inertia_distance(view.inertia, r.inertia) for r in model.regions[a]) <= VERIFY_INERTIA]
+    for a in attitudes:
+        for c in interpretations(view, model.regions[a]):
+            hyps.append((pose(c, view), a, c.rule))
+    if mode == "sweep":  # every work region, turned about the observed normal
+        for a in attitudes:
+            for r in model.regions[a]:
+                for angle in np.radians(np.arange(0.0, 360.0, SWEEP_DEG)):
+                    try:
+                        R = attitude_from_region(view.mean_normal, angle, r.normal, r.axis)
+                    except InputError:
+                        break
+                    hyps.append((pose(Interpretation(r, R, angle, "sweep"), view), a, "sweep"))
+    keep = _distinct_poses([h[0] for h in hyps])
+    return [hyps[k] for k in keep], attitudes
+
+
+def verify(model, check, view, region, first, attitude, *, mode="all"):
+    """``(T, attitude, check, info)``: the pose the maps support best among the
+    :func:`hypotheses`: each is fitted coarsely (:meth:`DepthCheck.fit`) and checked coarsely;
+    the best :data:`VERIFY_REFINED` are fitted finely, from where the coarse fit left them but
+    held to :data:`FIT_MAX_SHIFT_M` / :data:`FIT_MAX_TURN_DEG` of the hypothesis, and checked
+    again (:meth:`DepthCheck.score`)."""
+    hyps, attitudes = hypotheses(model, view, first, attitude, mode)
+    fitted = [check.fit(T) for T, _, _ in hyps]
+    scored = sorted(((check.score(T, region, coarse=True)["score"], k) for k, T in enumerate(fitted)),
+                    key=lambda x: (-x[0], x[1]))
+    best = None
+    for s0, k in scored[:VERIFY_REFINED]:
+        _, a, rule = hyps[k]
+        T = check.fit(fitted[k], coarse=False, anchor=hyps[k][0])
+        v = check.score(T, region)
+        if best is None or v["score"] > best[0]["score"]:
+            best = (v, T, a, k, rule)
+    v, T, a, k, rule = best
+    info = {"mode": mode, "hypotheses": len(hyps), "attitudes": [f"S{x + 1}" for x in attitudes],
+            "tree_coarse_score": next(s for s, j in scored if j == 0), "chosen_hypothesis": k, "chosen_rule": rule,
+            "chosen_attitude": f"S{a + 1}", "kept_tree": bool(k == 0), "score": v["score"], "agree": v["agree"],
+            "contradict": v["contradict"], "region_covered": v["region_covered"]}
+    return T, a, v, info
