@@ -166,6 +166,15 @@ def report(res):
               "95% correct; <= 2 s per scene. The point-pair-feature baseline (OpenCV contrib's `ppf_match_3d`, "
               "Drost et al. 2010, `benchmarks/ppf.py`) runs on the same stereo depth with the bin cut away by the "
               "calibration; its time includes training on the CAD model for each scene."]
+    rows = res["rows"]
+
+    def met(key, bound, above=True):
+        vals = [r[key] for r in rows if r[key] is not None]
+        ok = [v >= bound if above else v <= bound for v in vals]
+        return f"{sum(ok)} of {len(ok)} rows"
+
+    lines += ["", "Met in this run: AR " + met("AR", 0.75) + "; attitude " + met("attitude_right_visible_0.7", 0.95)
+              + "; top-5 " + met("top5_correct", 0.95) + "; time " + met("seconds_mean", 2.0, above=False) + "."]
     return "\n".join(lines) + "\n"
 
 
