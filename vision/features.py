@@ -270,14 +270,23 @@ def surface_classes(normals, mask, pixel, *, sigma=2.0, planar_curvature=15.0):
     curvature below ``planar_curvature`` (1/m: radius above 67 mm by default) counts as flat:
     both flat is planar, one is cylindrical, else elliptic (K > 0) or hyperbolic (K < 0).
     """
-    import cv2
-
     n = np.asarray(normals, dtype=np.float64)
     mask = np.asarray(mask, dtype=bool)
     if n.shape != mask.shape + (3,):
         raise InputError(f"normals {n.shape} and mask {mask.shape}: expected (H, W, 3) and (H, W)")
     if not mask.any():
         return np.full(mask.shape, -1, dtype=np.int8)
+    # the work is done on the region's box, widened by the blur's reach and the derivatives' pixel,
+    # which gives the same classes as the whole image
+    box = bounding_box(mask, int(np.ceil(4 * sigma)) + 2)
+    out = np.full(mask.shape, -1, dtype=np.int8)
+    out[box] = _surface_classes(n[box], mask[box], pixel, sigma, planar_curvature)
+    return out
+
+
+def _surface_classes(n, mask, pixel, sigma, planar_curvature):
+    import cv2
+
     wts = cv2.GaussianBlur(mask.astype(np.float64), (0, 0), sigma)
     sm = np.stack([cv2.GaussianBlur(np.where(mask, n[..., k], 0.0), (0, 0), sigma) for k in range(3)], axis=-1)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -298,6 +307,15 @@ def surface_classes(normals, mask, pixel, *, sigma=2.0, planar_curvature=15.0):
     curved = np.where(K > 0, 2, np.where(K <= 0, 3, -1))  # a NaN curvature is in no class
     classes = np.where(planar, 0, np.where(cyl, 1, curved)).astype(np.int8)
     return np.where(use, classes, -1).astype(np.int8)
+
+
+def bounding_box(mask, margin=0):
+    """``(slice, slice)``: the rows and columns of the True pixels of ``mask`` ((H, W) bool, at
+    least one True), widened by ``margin`` pixels and clipped to the image."""
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    h, w = mask.shape
+    return (slice(max(int(rows[0]) - margin, 0), min(int(rows[-1]) + margin + 1, h)),
+            slice(max(int(cols[0]) - margin, 0), min(int(cols[-1]) + margin + 1, w)))
 
 
 def surface_characteristics(normals, mask, pixel, *, sigma=2.0, planar_curvature=15.0):

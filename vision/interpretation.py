@@ -128,6 +128,12 @@ def region_points(mask, depth, K, *, limit=None):
     depth (``depth`` (H, W) z-depth, NaN where none; ``K`` the intrinsics), row-major, evenly
     subsampled to ``limit`` when given."""
     v, u = np.nonzero(np.asarray(mask) & np.isfinite(depth))
+    return pixel_points(v, u, depth, K, limit=limit)
+
+
+def pixel_points(v, u, depth, K, *, limit=None):
+    """``(N, 3) float64``: the camera-frame surface points of pixels (rows ``v``, columns ``u``,
+    each with a depth), as :func:`region_points`."""
     if limit is not None and len(u) > limit:
         keep = np.linspace(0, len(u) - 1, limit).round().astype(int)
         v, u = v[keep], u[keep]

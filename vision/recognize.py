@@ -50,8 +50,8 @@ import numpy as np
 from scenes.errors import InputError
 from scenes.part import surface_samples
 from vision.features import region_description
-from vision.interpretation import (WorkRegion, attitude_scores, best_group, determine, interpretations, pose,
-                                   region_points, region_view, surface_centre)
+from vision.interpretation import (WorkRegion, attitude_scores, best_group, determine, interpretations, pixel_points,
+                                   pose, region_view)
 from vision.verify import VERIFY_MODES, VERIFY_POINTS, DepthCheck, explained, refine, verify
 
 log = logging.getLogger(__name__)
@@ -153,6 +153,51 @@ class Recognition:
     seconds: float
 
 
+class SceneRegions:
+    """The regions of one scene's maps (camera 0), each measured once: its pixels, its surface
+    points and centre, its :class:`vision.interpretation.RegionView` (a region is met again as
+    the brother and the neighbour of other targets)."""
+
+    def __init__(self, maps, camera):
+        self.maps, self.camera, self.K = maps, camera, camera.K
+        flat = np.asarray(maps.labels).ravel()
+        order = np.argsort(flat, kind="stable")  # each label's pixels in row-major order
+        labels, starts = np.unique(flat[order], return_index=True)
+        ends = np.append(starts[1:], len(flat))
+        self._pixels = {int(k): order[a:b] for k, a, b in zip(labels, starts, ends)}
+        self.with_depth = np.isfinite(np.asarray(maps.depth)).ravel()
+        self._centres, self._views = {}, {}
+
+    def pixels(self, label):
+        """Flat indices of the region's pixels, ascending."""
+        return self._pixels.get(int(label), np.zeros(0, dtype=np.int64))
+
+    def points(self, label, *, limit=None):
+        """As :func:`vision.interpretation.region_points` of the region."""
+        p = self.pixels(label)
+        v, u = np.divmod(p[self.with_depth[p]], np.shape(self.maps.labels)[1])
+        return pixel_points(v, u, self.maps.depth, self.K, limit=limit)
+
+    def centre(self, label):
+        """As :func:`vision.interpretation.surface_centre` of the region."""
+        if label not in self._centres:
+            p = self.points(label)
+            self._centres[label] = p.mean(axis=0) if len(p) else np.full(3, np.nan)
+        return self._centres[label]
+
+    def view(self, label):
+        """The region's :class:`vision.interpretation.RegionView`; InputError when it cannot be measured."""
+        if label not in self._views:
+            try:
+                self._views[label] = region_view(self.maps.labels, label, self.maps.needles[0].normals,
+                                                 self.maps.depth, self.K)
+            except InputError as e:
+                self._views[label] = e
+        if isinstance(self._views[label], InputError):
+            raise self._views[label]
+        return self._views[label]
+
+
 class Model:
     """What recognition needs of a tree and its part: the work regions of every attitude, the
     attitudes of every class, and the part's surface samples for the fit."""
@@ -180,7 +225,7 @@ class Model:
         return [a for c in classes for a in self.members.get(c, [])]
 
 
-def bin_regions(maps, camera, bin_spec, *, part_height=0.02):
+def bin_regions(regions, bin_spec, *, part_height=0.02):
     """Labels of the regions that are the bin, from the calibration: the bin's floor is the
     world's z = 0 and its inside the box of ``bin_spec.inner_size`` about the world origin.
 
@@ -194,12 +239,11 @@ def bin_regions(maps, camera, bin_spec, *, part_height=0.02):
     :data:`FLOOR_DEPTH_SHARE` of its pixels, or has heights that scatter (the bare floor has
     no texture for stereo)."""
     lx, ly, h = bin_spec.inner_size
-    T = camera.T_world_cam
+    T = regions.camera.T_world_cam
     tol = BIN_TOLERANCE_M
     out = []
-    for r in maps.regions:
-        mask = maps.labels == r.label
-        p = region_points(mask, maps.depth, camera.K, limit=600)
+    for r in regions.maps.regions:
+        p = regions.points(r.label, limit=600)
         level = (T[:3, :3] @ r.mean_normal)[2] >= np.cos(np.radians(FLOOR_TILT_DEG))
         if len(p) < 10:
             if level:
@@ -212,25 +256,25 @@ def bin_regions(maps, camera, bin_spec, *, part_height=0.02):
             out.append(r.label)
         elif level and z < max(part_height / 2, FLOOR_HEIGHT_M) and (
                 abs(z) <= tol or np.mean(np.abs(w[:, 2]) <= tol) >= FLOOR_SHARE
-                or np.isfinite(maps.depth[mask]).mean() < FLOOR_DEPTH_SHARE
+                or regions.with_depth[regions.pixels(r.label)].mean() < FLOOR_DEPTH_SHARE
                 or np.subtract(*np.percentile(w[:, 2], [75, 25])) > FLOOR_SPREAD_M):
             out.append(r.label)
     return out
 
 
-def targets(maps, camera, candidates, strategy="height"):
+def targets(regions, candidates, strategy="height"):
     """The region labels of ``candidates`` in the order they are tried: ``height`` (the highest
     mean point above the bin floor first, the paper's "top of the pile") or ``area`` (the
     largest first)."""
     if strategy not in STRATEGIES:
         raise InputError(f"strategy: {strategy!r}; expected one of {', '.join(STRATEGIES)}")
-    by_label = {r.label: r for r in maps.regions}
+    by_label = {r.label: r for r in regions.maps.regions}
     if strategy == "area":
         return sorted(candidates, key=lambda k: (-by_label[k].area, k))
-    T = camera.T_world_cam
+    T = regions.camera.T_world_cam
     height = {}
     for k in candidates:
-        c = surface_centre(maps.labels == k, maps.depth, camera.K)
+        c = regions.centre(k)
         height[k] = float((T[:3, :3] @ c + T[:3, 3])[2]) if np.isfinite(c).all() else -np.inf
     return sorted(candidates, key=lambda k: (-height[k], k))
 
@@ -281,69 +325,70 @@ def _by_edges(model, classes, edges, view, trace):
     return best, True, trace
 
 
-def read_region(model, maps, camera, label, brothers, *, check=None, mode="all"):
-    """:class:`Detection` or :class:`Rejection` of one target region (module docstring)."""
-    K = camera.K
-    mask = maps.labels == label
+def read_region(model, regions, label, brothers, *, check=None, mode="all"):
+    """:class:`Detection` or :class:`Rejection` of one target region of ``regions``
+    (:class:`SceneRegions`; module docstring)."""
+    maps, K = regions.maps, regions.K
     normals = maps.needles[0].normals
-    if not np.isfinite(maps.depth[mask]).any():
+    region = regions.pixels(label)
+    if not regions.with_depth[region].any():
         return Rejection(label, "no depth on the region: its size and position are unknown")
     by_label = {r.label: r for r in maps.regions}
     edges = (maps.edges.edges, maps.edges.direction)
     try:
         features = region_description(maps.labels, [by_label[label]] + [by_label[b] for b in brothers], label,
                                       normals, maps.depth, K, model.egi)
-        view = region_view(maps.labels, label, normals, maps.depth, K)
+        view = regions.view(label)
     except InputError as e:
         return Rejection(label, f"its features cannot be measured ({e})")
     attitude, ambiguous, trace = classify(model, features, edges, view)
-    regions = model.regions[attitude]
-    candidates = interpretations(view, regions)
+    work = model.regions[attitude]
+    candidates = interpretations(view, work)
     if not candidates:
         return Rejection(label, f"read as S{attitude + 1}, but no work region of it gives an attitude for this "
                                 "region (its axis along its normal)", trace)
     brother_views = []
     for b in brothers:  # a brother that cannot be measured (seen edge-on) is left out
         try:
-            brother_views.append(region_view(maps.labels, b, normals, maps.depth, K))
+            brother_views.append(regions.view(b))
         except InputError:
             continue
     way = model.tree.attitude(attitude).determination.get("choice")
-    k, how = determine(way, candidates, edges, view, brother_views, regions)
+    k, how = determine(way, candidates, edges, view, brother_views, work)
     c = candidates[k]
     T = pose(c, view)
     trace.append({"step": "determination", "candidates": len(candidates), "way": way or "A1+A4+A3",
                   "chosen": k, "work_region": c.region.index, "rule": c.rule, **how})
-    points = region_points(mask, maps.depth, K, limit=REGION_POINTS)
+    points = regions.points(label, limit=REGION_POINTS)
     if mode == "none" or check is None:
         T, fit = refine(T, points, model.points, model.normals)
         trace.append({"step": "refinement", **fit})
         score = explained(T, points, model.points, model.normals) * (AMBIGUOUS_PENALTY if ambiguous else 1.0)
         return Detection(model.part.name, T, float(score), int(label), int(attitude), bool(ambiguous), trace,
                          (int(label),))
-    region = np.flatnonzero(mask.ravel())
     T, final, v, info = verify(model, check, view, region, T, attitude, mode=mode)
     trace.append({"step": "verification", **info})
     explained_labels = np.unique(maps.labels.ravel()[v["agreeing_pixels"]])
-    with_depth = np.isfinite(maps.depth.ravel())
-    ours = [int(b) for b in explained_labels if b > 0 and b != label
-            and np.isin(np.flatnonzero((maps.labels.ravel() == b) & with_depth), v["agreeing_pixels"]).mean() >= 0.5]
+    seen = [(int(b), regions.pixels(b)[regions.with_depth[regions.pixels(b)]]) for b in explained_labels
+            if b > 0 and b != label]
+    ours = [b for b, p in seen if len(p) and np.isin(p, v["agreeing_pixels"]).mean() >= 0.5]
     return Detection(model.part.name, T, float(v["score"]), int(label), int(final),
                      bool(ambiguous and final == attitude),
                      trace, (int(label),) + tuple(ours), int(attitude))
 
 
-def brothers_of(maps, camera, label, candidates, diameter, *, count=BROTHERS):
-    """The regions of ``candidates`` (labels) nearest region ``label`` in 3-D, within
-    ``diameter`` metres of its surface centre: the regions that may be the same part's."""
-    c = surface_centre(maps.labels == label, maps.depth, camera.K)
+def brothers_of(regions, label, candidates, diameter, *, count=BROTHERS):
+    """The regions of ``candidates`` (labels of ``regions``, :class:`SceneRegions`) nearest
+    region ``label`` in 3-D, within ``diameter`` metres of its surface centre: the regions that
+    may be the same part's."""
+    c = regions.centre(label)
     if not np.isfinite(c).all():
         return []
     near = []
     for k in candidates:
         if k == label:
             continue
-        ck = surface_centre(maps.labels == k, maps.depth, camera.K)
+        ck = regions.centre(k)
         if np.isfinite(ck).all() and np.linalg.norm(ck - c) <= diameter:
             near.append((float(np.linalg.norm(ck - c)), k))
     return [k for _, k in sorted(near)[:count]]
@@ -368,18 +413,18 @@ def suppress(detections, diameter, vertices, symmetries, *, reach=0.2):
     return kept, merged
 
 
-def obstacles(detection, maps, camera, candidates, diameter, *, sides=12):
+def obstacles(detection, regions, candidates, diameter, *, sides=12):
     """The world model around ``detection``: each region of ``candidates`` within the part's
     ``diameter`` of it that it does not explain, as a prism with a regular ``sides``-gon
     footprint (the paper's dodecagonal prism) enclosing the region's points seen from above,
     from the bin floor (z = 0) to their top, world frame, metres."""
-    T = camera.T_world_cam
+    T = regions.camera.T_world_cam
     centre = (T @ detection.T_cam_obj)[:3, 3]
     out = []
     for k in candidates:
         if k in detection.regions:
             continue
-        p = region_points(maps.labels == k, maps.depth, camera.K, limit=500)
+        p = regions.points(k, limit=500)
         if not len(p):
             continue
         w = p @ T[:3, :3].T + T[:3, 3]
@@ -407,12 +452,13 @@ def recognize(maps, camera, tree, part, bin_spec, *, strategy="height", limit=No
         raise InputError(f"verify: {verify_mode!r}; expected one of {', '.join(VERIFY_MODES)}")
     t0 = time.perf_counter()
     model = Model(tree, part)
-    on_bin = bin_regions(maps, camera, bin_spec, part_height=float(np.min(part.mesh.extents)))
+    regions = SceneRegions(maps, camera)
+    on_bin = bin_regions(regions, bin_spec, part_height=float(np.min(part.mesh.extents)))
     least = tree.sensor.min_face_pixels
     rejected = [Rejection(r.label, f"{r.area} pixels, under the {least} a detectable face needs")
                 for r in maps.regions if r.label not in on_bin and r.area < least]
     candidates = [r.label for r in maps.regions if r.label not in on_bin and r.area >= least]
-    order = targets(maps, camera, candidates, strategy)
+    order = targets(regions, candidates, strategy)
     if limit is not None:
         order = order[:int(limit)]
     found, check, consumed = [], DepthCheck(model, maps, camera), {}
@@ -420,7 +466,7 @@ def recognize(maps, camera, tree, part, bin_spec, *, strategy="height", limit=No
         if label in consumed:
             rejected.append(Rejection(label, f"explained by region {consumed[label]}'s detection (the same part)"))
             continue
-        out = read_region(model, maps, camera, label, brothers_of(maps, camera, label, candidates, model.span),
+        out = read_region(model, regions, label, brothers_of(regions, label, candidates, model.span),
                           check=check, mode=verify_mode)
         (found if isinstance(out, Detection) else rejected).append(out)
         if isinstance(out, Detection) and out.score >= CONSUME_SCORE:
@@ -429,5 +475,5 @@ def recognize(maps, camera, tree, part, bin_spec, *, strategy="height", limit=No
     kept, merged = suppress(found, model.span, np.asarray(part.mesh.vertices), model.symmetries)
     rejected += [Rejection(d.region, f"the same part as region {better.region}'s detection, which scored higher "
                                      f"({better.score:.2f} against {d.score:.2f})", d.trace) for d, better in merged]
-    world = {i: obstacles(d, maps, camera, candidates, model.span) for i, d in enumerate(kept)}
+    world = {i: obstacles(d, regions, candidates, model.span) for i, d in enumerate(kept)}
     return Recognition(tuple(kept), tuple(rejected), tuple(on_bin), world, time.perf_counter() - t0)

@@ -153,10 +153,16 @@ class DepthCheck:
         h, w = self.shape
         inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
         pix, z, n = v[inside] * w + u[inside], q[inside, 2], n[inside]
-        order = np.lexsort((z, pix))  # per pixel, the nearest sample first
-        pix, z, n = pix[order], z[order], n[order]
-        first = np.concatenate([[True], pix[1:] != pix[:-1]]) if len(pix) else np.zeros(0, dtype=bool)
-        return pix[first], z[first], n[first]
+        if not len(pix):
+            return pix, z, n
+        lo = int(pix.min())
+        nearest = np.full(int(pix.max()) - lo + 1, np.inf)
+        np.minimum.at(nearest, pix - lo, z)  # the z-buffer
+        won = np.flatnonzero(z == nearest[pix - lo])
+        which = np.full(len(nearest), -1)
+        which[pix[won] - lo] = won  # one sample per pixel (the last of exact ties), in pixel order
+        which = which[which >= 0]
+        return pix[which], z[which], n[which]
 
     def score(self, T, region, *, coarse=False):
         """``dict``: the verification of pose ``T`` for the target ``region`` (flat pixel indices,
@@ -216,7 +222,7 @@ class DepthCheck:
             if s.any():
                 ns, no = n[s], self.normals[pix[s]]
                 An = np.zeros((3 * len(ns), 6))
-                An[:, :3] = -FIT_NORMAL_WEIGHT * np.stack([_skew(v) for v in ns]).reshape(-1, 3)
+                An[:, :3] = -FIT_NORMAL_WEIGHT * _skew(ns).reshape(-1, 3)
                 A = np.vstack([A, An])
                 b = np.concatenate([b, FIT_NORMAL_WEIGHT * (no - ns).ravel()])
             T, angle, shift = _damped_step(A, b, T)
@@ -228,8 +234,12 @@ class DepthCheck:
 
 
 def _skew(v):
-    """``(3, 3)``: the cross-product matrix of ``v`` (``_skew(v) @ u == v x u``)."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    """``(N, 3, 3)``: the cross-product matrices of the rows of ``v`` ((N, 3); ``_skew(v)[k] @ u
+    == v[k] x u``)."""
+    S = np.zeros((len(v), 3, 3))
+    S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
+    S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
+    return S
 
 
 def _distinct_poses(poses, *, degrees=3.0, metres=0.003):

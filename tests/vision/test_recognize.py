@@ -77,7 +77,7 @@ def test_a_lone_part_seen_head_on_is_recognised_within_2_deg_and_2_mm(recognised
 
 def test_the_trace_names_the_rules_applied(recognised, tree, part):
     from vision.features import region_description
-    from vision.recognize import bin_regions, brothers_of
+    from vision.recognize import SceneRegions, bin_regions, brothers_of
 
     scene, maps, rec = recognised
     d = rec.detections[0]
@@ -87,10 +87,11 @@ def test_the_trace_names_the_rules_applied(recognised, tree, part):
     json.dumps(trace)  # a trace is plain JSON
     # walk the tree again with the region's own features: the trace must name the nodes passed
     cam = scene.cameras[0]
-    on_bin = bin_regions(maps, cam, scene.recipe.bin, part_height=float(np.min(part.mesh.extents)))
+    regions = SceneRegions(maps, cam)
+    on_bin = bin_regions(regions, scene.recipe.bin, part_height=float(np.min(part.mesh.extents)))
     candidates = [r.label for r in maps.regions if r.label not in on_bin and r.area >= tree.sensor.min_face_pixels]
     model = Model(tree, part)
-    brothers = brothers_of(maps, cam, d.region, candidates, model.span)
+    brothers = brothers_of(regions, d.region, candidates, model.span)
     by_label = {r.label: r for r in maps.regions}
     features = region_description(maps.labels, [by_label[d.region]] + [by_label[b] for b in brothers], d.region,
                                   maps.needles[0].normals, maps.depth, cam.K, model.egi)
@@ -228,7 +229,7 @@ def test_obstacles_are_dodecagonal_prisms_around_the_neighbours_points():
     from types import SimpleNamespace
 
     from sim.rig import Camera, intrinsics, look_at
-    from vision.recognize import Detection, obstacles
+    from vision.recognize import Detection, SceneRegions, obstacles
 
     K = intrinsics(160, 120, 30.0)
     cam = Camera("c", 160, 120, K, look_at((0.0, 0.0, 0.8), (0.0, 0.0, 0.0)))
@@ -239,7 +240,7 @@ def test_obstacles_are_dodecagonal_prisms_around_the_neighbours_points():
     maps = SimpleNamespace(labels=labels, depth=depth)
     T_world_obj = make_transform(np.eye(3), [-0.02, 0.0, 0.03])
     det = Detection("p", cam.T_cam_world @ T_world_obj, 0.9, 1, 0, False, [], (1,))
-    (prism,) = obstacles(det, maps, cam, [1, 2], diameter=0.2)
+    (prism,) = obstacles(det, SceneRegions(maps, cam), [1, 2], diameter=0.2)
     assert prism["region"] == 2 and prism["z_min"] == 0.0 and prism["z_max"] == pytest.approx(0.03, abs=1e-6)
     corners = np.array(prism["footprint_xy"])
     assert corners.shape == (12, 2)
@@ -252,7 +253,7 @@ def test_obstacles_are_dodecagonal_prisms_around_the_neighbours_points():
         pts[:, None, 0] - corners[None, :, 0])
     assert (np.all(cross >= -1e-9, axis=1) | np.all(cross <= 1e-9, axis=1)).all()
     # nothing around it but its own region: no obstacle
-    assert obstacles(det, maps, cam, [1], diameter=0.2) == []
+    assert obstacles(det, SceneRegions(maps, cam), [1], diameter=0.2) == []
 
 
 def test_the_recognition_picture_outlines_each_detection_in_its_colour():
