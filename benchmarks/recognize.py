@@ -4,7 +4,7 @@ and scored like BOP (``sim/score.py``), per part and bin.
 Usage::
 
     python benchmarks/recognize.py [--parts NAME ...] [--scenes N] [--count 30] \\
-        [--bins 0.15 0.08] [--verify all] [--work DIR]
+        [--bins 0.15 0.08] [--verify sweep] [--work DIR]
 
 Scenes are rendered at ``default`` quality into ``--work`` (kept, so a rerun only recognises
 again) with seeds 1..N; the tree of each part is compiled (cached) for the default rig. For
@@ -184,7 +184,7 @@ def main():
     ap.add_argument("--scenes", type=int, default=20)
     ap.add_argument("--count", type=int, default=30)
     ap.add_argument("--bins", nargs="+", type=float, default=[0.15])
-    ap.add_argument("--verify", default="all", choices=("none", "attitude", "all", "sweep"))
+    ap.add_argument("--verify", default="sweep", choices=("none", "attitude", "all", "sweep"))
     ap.add_argument("--ppf-bins", nargs="*", type=float, default=[],
                     help="run the point-pair-feature baseline (needs .venv-ppf) on the scenes of these bin heights")
     ap.add_argument("--ppf-scenes", type=int, default=1, help="... on this many of their scenes")

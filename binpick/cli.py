@@ -130,10 +130,10 @@ def build_parser():
                    help="order of the target regions: highest or largest first (default: height)")
     p.add_argument("--targets", type=_int_at_least(1, "a positive integer"), default=None,
                    help="try at most this many target regions (default: all)")
-    p.add_argument("--verify", choices=("none", "attitude", "all", "sweep"), default="all",
-                   help="what the depth and needle maps choose among: nothing (the tree's answer), the candidates of "
-                        "the tree's attitude, of every attitude that looks alike, or those plus turns about the "
-                        "region's normal (default: all)")
+    p.add_argument("--verify", choices=("none", "attitude", "all", "sweep"), default="sweep",
+                   help="what the depth, needle and edge maps choose among: nothing (the tree's answer), the "
+                        "candidates of the tree's attitude, of every attitude that looks alike, or those plus every "
+                        "work region of every attitude turned about the region's normal (default: sweep)")
     p.add_argument("--out", required=True, metavar="POSES.json", help="poses file to write")
     p.set_defaults(func=cmd_recognize)
 

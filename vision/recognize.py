@@ -325,7 +325,7 @@ def _by_edges(model, classes, edges, view, trace):
     return best, True, trace
 
 
-def read_region(model, regions, label, brothers, *, check=None, mode="all"):
+def read_region(model, regions, label, brothers, *, check=None, mode="sweep"):
     """:class:`Detection` or :class:`Rejection` of one target region of ``regions``
     (:class:`SceneRegions`; module docstring)."""
     maps, K = regions.maps, regions.K
@@ -442,7 +442,7 @@ def obstacles(detection, regions, candidates, diameter, *, sides=12):
     return out
 
 
-def recognize(maps, camera, tree, part, bin_spec, *, strategy="height", limit=None, verify_mode="all"):
+def recognize(maps, camera, tree, part, bin_spec, *, strategy="height", limit=None, verify_mode="sweep"):
     """:class:`Recognition` of one scene's maps (camera 0) with ``tree`` (tree.tree_file.Tree)
     for ``part`` (scenes.part.Part); ``bin_spec`` (scenes.recipe.BinSpec) places the bin;
     ``limit`` caps the target regions tried (default: all); ``verify_mode`` (one of

@@ -28,7 +28,8 @@ VERIFY_DEPTH_M = 0.006  # predicted and measured depth agree within this (stereo
 VERIFY_BEHIND_M = 0.012  # the measured surface this far behind the predicted one contradicts it
 VERIFY_NORMAL_DEG = 25.0  # ... and, where the needle map has a normal, the normals within this
 VERIFY_CONTRADICTION = 2.0  # a contradicting pixel weighs this many agreeing ones
-VERIFY_REFINED = 6  # the best-verified hypotheses refined by the fit, then verified again
+VERIFY_FITTED = 12  # the hypotheses best checked after their edge shift that are fitted coarsely
+VERIFY_REFINED = 6  # ... and the best of those fitted finely, then checked again
 VERIFY_MODES = ("none", "attitude", "all", "sweep")
 SWEEP_DEG = 15.0  # the sweep's turns about the observed normal
 COARSE = 1.5  # the coarse check's tolerances, times the fine ones
@@ -39,6 +40,10 @@ FIT_NORMAL_WEIGHT = 0.05  # metres per radian: the fit weighs a needle's 1 deg l
 FIT_MAX_SHIFT_M = 0.015  # a fit that moves the part farther than this ...
 FIT_MAX_TURN_DEG = 20.0  # ... or turns it more is refused (it slid onto a neighbour)
 VERIFY_INERTIA = 0.5  # in "all", attitudes whose nearest work region is this close in face inertia
+EDGE_NEAR_PX = 2.0  # a predicted edge pixel this close to an observed edge pixel is on it
+EDGE_CREASE_DEG = 30.0  # predicted neighbours whose normals differ by more make a predicted crease
+EDGE_STEP_M = 0.004  # ... or whose depths differ by more
+EDGE_REACH_PX = 24  # the edge shift's reach each way, pixels
 
 
 def _damped_step(A, b, T):
@@ -138,19 +143,123 @@ class DepthCheck:
         n = maps.needles[0]
         self.normals = np.asarray(n.normals, dtype=np.float64).reshape(-1, 3)
         self.solved = np.asarray(n.solved, dtype=bool).ravel()
+        # the halved image (2 x 2 pixel blocks) on which the edges are predicted and matched
+        self.shape_half = (self.shape[0] // 2, self.shape[1] // 2)
+        self.K_half = self.K.copy()
+        self.K_half[:2, :] *= 0.5
+        self.K_half[:2, 2] -= 0.25  # pixel centres: u' = (u + 0.5) / 2 - 0.5
+        self.depth_half = np.asarray(maps.depth, dtype=np.float64)[:2 * self.shape_half[0]:2, :2 * self.shape_half[1]:2]
         self.points, self.point_normals = model.dense_points, model.dense_normals
+        self.offsets = np.einsum("ij,ij->i", self.points, self.point_normals)  # n . p, object frame
+        self.near_edge = None
+        edges = getattr(getattr(maps, "edges", None), "edges", None)
+        if edges is not None:  # 1 where an observed edge is within EDGE_NEAR_PX
+            import cv2
 
-    def predict(self, T, *, coarse=False):
-        """``(pixels, z, normals)``: the predicted depth map at pose ``T`` (flat pixel indices)."""
+            far = cv2.distanceTransform((~np.asarray(edges, dtype=bool)).astype(np.uint8), cv2.DIST_L2, 3)
+            near = far <= EDGE_NEAR_PX
+            h2, w2 = self.shape_half
+            self.near_edge = near[:2 * h2, :2 * w2].reshape(h2, 2, w2, 2).any(axis=(1, 3)).astype(np.float32)
+
+    def predicted_edges(self, T):
+        """``(top, left, image)``: the predicted edges at pose ``T``, a (h, w) float32 image of
+        0 and 1 placed at row ``top``, column ``left``: the predicted silhouette's outline and
+        the creases inside it (neighbouring pixels whose predicted normals differ by more than
+        :data:`EDGE_CREASE_DEG` or depths by more than :data:`EDGE_STEP_M`); None when the part
+        is out of sight."""
+        import cv2
+
+        pix, z, n = self.predict(T, coarse=True, half=True)
+        if len(pix) < 20:
+            return None
+        h, w = self.shape_half
+        v, u = np.divmod(pix, w)
+        top, left = int(v.min()) - 1, int(u.min()) - 1
+        hh, ww = int(v.max()) - top + 2, int(u.max()) - left + 2
+        mask = np.zeros((hh, ww), dtype=np.uint8)
+        mask[v - top, u - left] = 1
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))  # the samples' gaps
+        edge = (mask > 0) & (cv2.erode(mask, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT,
+                                       borderValue=0) == 0)
+        Z = np.full((hh, ww), np.nan)
+        N = np.zeros((hh, ww, 3))
+        Z[v - top, u - left], N[v - top, u - left] = z, n
+        # a pixel no front sample fell in shows a face behind: most of its neighbours are nearer
+        Zf = np.where(np.isfinite(Z), Z, np.inf)
+        pad = np.pad(Zf, 1, constant_values=np.inf)
+        nearer = sum((pad[1 + a:1 + a + hh, 1 + b:1 + b + ww] < Zf - EDGE_STEP_M).astype(np.int8)
+                     for a in (-1, 0, 1) for b in (-1, 0, 1) if a or b)
+        Z[nearer >= 5] = np.nan
+        cos = np.cos(np.radians(EDGE_CREASE_DEG))
+        for dv, du in ((0, 1), (1, 0)):
+            a, b = (slice(0, hh - dv), slice(0, ww - du)), (slice(dv, hh), slice(du, ww))
+            with np.errstate(invalid="ignore"):
+                crease = ((N[a] * N[b]).sum(axis=-1) < cos) | (np.abs(Z[a] - Z[b]) > EDGE_STEP_M)
+            crease &= np.isfinite(Z[a]) & np.isfinite(Z[b])
+            edge[a] |= crease
+        # what the scene hides (a nearer measured surface) predicts no edge
+        rows, cols = np.nonzero(edge)
+        zm = self.depth_half[np.clip(rows + top, 0, h - 1), np.clip(cols + left, 0, w - 1)]
+        zp = Z[rows, cols]
+        gap = ~np.isfinite(zp)  # an outline pixel the closing added: the nearest depth around it
+        zp[gap] = cv2.erode(np.where(np.isfinite(Z), Z, np.inf).astype(np.float32), np.ones((3, 3), np.uint8),
+                            borderType=cv2.BORDER_CONSTANT, borderValue=np.inf)[rows[gap], cols[gap]]
+        with np.errstate(invalid="ignore"):
+            hidden = zm < zp - VERIFY_DEPTH_M
+        edge[rows[hidden], cols[hidden]] = False
+        return top, left, edge.astype(np.float32)
+
+    def edge_shift(self, T, *, reach_px=EDGE_REACH_PX):
+        """``(T, support)``: ``T`` moved parallel to the image plane by the pixel shift, within
+        ``reach_px``, that lays the most of its predicted edges (:meth:`predicted_edges`) on
+        observed ones (the edge map, within :data:`EDGE_NEAR_PX`), and that share: the
+        position within the face that the depth cannot give (a face slides along itself)."""
+        import cv2
+
+        pred = None if self.near_edge is None else self.predicted_edges(T)
+        if pred is None:
+            return T, 0.0
+        top, left, tmpl = pred
+        total = float(tmpl.sum())
+        if total < 10:
+            return T, 0.0
+        h, w = self.shape_half
+        reach_px = int(round(reach_px / 2))
+        th, tw = tmpl.shape
+        r0, c0 = top - reach_px, left - reach_px
+        window = np.zeros((th + 2 * reach_px, tw + 2 * reach_px), dtype=np.float32)
+        a0, b0 = max(r0, 0), max(c0, 0)
+        a1, b1 = min(r0 + window.shape[0], h), min(c0 + window.shape[1], w)
+        if a1 <= a0 or b1 <= b0:
+            return T, 0.0
+        window[a0 - r0:a1 - r0, b0 - c0:b1 - c0] = self.near_edge[a0:a1, b0:b1]
+        hits = cv2.matchTemplate(window, tmpl, cv2.TM_CCORR)  # (2 reach + 1)^2: edges landing near edges
+        dv, du = np.unravel_index(int(np.argmax(hits)), hits.shape)
+        # prefer no shift on a tie (a featureless stretch)
+        if hits[reach_px, reach_px] >= hits[dv, du] - 1e-6:
+            dv, du = reach_px, reach_px
+        dv, du = dv - reach_px, du - reach_px
+        z = float(T[2, 3])
+        moved = np.array(T, dtype=np.float64)
+        moved[0, 3] += du * z / self.K_half[0, 0]
+        moved[1, 3] += dv * z / self.K_half[1, 1]
+        return moved, float(hits[dv + reach_px, du + reach_px]) / total
+
+    def predict(self, T, *, coarse=False, half=False):
+        """``(pixels, z, normals)``: the predicted depth map at pose ``T`` (flat pixel indices);
+        ``half``: on the image halved in each direction (:attr:`K_half`, :attr:`shape_half`)."""
         step = 4 if coarse else 1
-        q = self.points[::step] @ T[:3, :3].T + T[:3, 3]
-        n = self.point_normals[::step] @ T[:3, :3].T
-        keep = ((n * q).sum(axis=1) < 0) & (q[:, 2] > 1e-3)
+        R, t = T[:3, :3], T[:3, 3]
+        # a sample faces the camera (at the origin) when (R n) . (R p + t) = n . p + n . R^T t < 0
+        facing = np.flatnonzero(self.offsets[::step] + self.point_normals[::step] @ (R.T @ t) < 0) * step
+        q = self.points[facing] @ R.T + t
+        n = self.point_normals[facing] @ R.T
+        keep = q[:, 2] > 1e-3
         q, n = q[keep], n[keep]
-        uv = q @ self.K.T
+        K, (h, w) = (self.K_half, self.shape_half) if half else (self.K, self.shape)
+        uv = q @ K.T
         u = np.rint(uv[:, 0] / uv[:, 2]).astype(np.int64)
         v = np.rint(uv[:, 1] / uv[:, 2]).astype(np.int64)
-        h, w = self.shape
         inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
         pix, z, n = v[inside] * w + u[inside], q[inside, 2], n[inside]
         if not len(pix):
@@ -244,10 +353,13 @@ def _skew(v):
 
 def _distinct_poses(poses, *, degrees=3.0, metres=0.003):
     """Indices of ``poses`` ((4, 4) each) with near repeats (within the turn and shift) left out."""
+    P = np.asarray(poses, dtype=np.float64).reshape(-1, 4, 4)
+    cos = (np.einsum("aij,bij->ab", P[:, :3, :3], P[:, :3, :3]) - 1) / 2  # cos of the turn between each two
+    near = (cos >= np.cos(np.radians(degrees)) - 1e-12) & (
+        np.linalg.norm(P[:, None, :3, 3] - P[None, :, :3, 3], axis=-1) <= metres)
     keep = []
-    for k, T in enumerate(poses):
-        if not any(_turn_deg(T, poses[j]) <= degrees and np.linalg.norm(T[:3, 3] - poses[j][:3, 3]) <= metres
-                   for j in keep):
+    for k in range(len(P)):
+        if not near[k, keep].any():
             keep.append(k)
     return keep
 
@@ -258,13 +370,15 @@ def hypotheses(model, view, first, attitude, mode):
     hyps = [(first, attitude, "tree")]
     if mode == "attitude":
         attitudes = [attitude]
+    elif mode == "sweep":
+        attitudes = sorted(model.regions)
     else:
         attitudes = [a for a in sorted(model.regions) if a == attitude or min(
             inertia_distance(view.inertia, r.inertia) for r in model.regions[a]) <= VERIFY_INERTIA]
     for a in attitudes:
         for c in interpretations(view, model.regions[a]):
             hyps.append((pose(c, view), a, c.rule))
-    if mode == "sweep":  # every work region, turned about the observed normal
+    if mode == "sweep":  # every work region of every attitude, turned about the observed normal
         for a in attitudes:
             for r in model.regions[a]:
                 for angle in np.radians(np.arange(0.0, 360.0, SWEEP_DEG)):
@@ -277,26 +391,40 @@ def hypotheses(model, view, first, attitude, mode):
     return [hyps[k] for k in keep], attitudes
 
 
-def verify(model, check, view, region, first, attitude, *, mode="all"):
+def verify(model, check, view, region, first, attitude, *, mode="sweep"):
     """``(T, attitude, check, info)``: the pose the maps support best among the
-    :func:`hypotheses`: each is fitted coarsely (:meth:`DepthCheck.fit`) and checked coarsely;
-    the best :data:`VERIFY_REFINED` are fitted finely, from where the coarse fit left them but
-    held to :data:`FIT_MAX_SHIFT_M` / :data:`FIT_MAX_TURN_DEG` of the hypothesis, and checked
-    again (:meth:`DepthCheck.score`)."""
+    :func:`hypotheses`, in three stages, each scored by the depth check times the edge support:
+    every hypothesis is moved by its edge shift (:meth:`DepthCheck.edge_shift`) and checked
+    coarsely; the best :data:`VERIFY_FITTED` are fitted coarsely (:meth:`DepthCheck.fit`) and
+    checked coarsely again; the best :data:`VERIFY_REFINED` of those are fitted finely, held to
+    :data:`FIT_MAX_SHIFT_M` / :data:`FIT_MAX_TURN_DEG` of the hypothesis, and checked
+    (:meth:`DepthCheck.score`)."""
     hyps, attitudes = hypotheses(model, view, first, attitude, mode)
-    fitted = [check.fit(T) for T, _, _ in hyps]
-    scored = sorted(((check.score(T, region, coarse=True)["score"], k) for k, T in enumerate(fitted)),
-                    key=lambda x: (-x[0], x[1]))
+
+    def checked(T, coarse, support=None):
+        if support is None:
+            support = check.edge_shift(T, reach_px=0)[1]
+        v = check.score(T, region, coarse=coarse)
+        v["edge_support"], v["depth_score"] = support, v["score"]
+        v["score"] = v["score"] * support
+        return v
+
+    placed = [check.edge_shift(T) for T, _, _ in hyps]
+    first_stage = sorted(((checked(T, True, sup)["score"], k) for k, (T, sup) in enumerate(placed)),
+                         key=lambda x: (-x[0], x[1]))
+    fitted = {k: check.fit(placed[k][0]) for _, k in first_stage[:VERIFY_FITTED]}
+    second = sorted(((checked(T, True)["score"], k) for k, T in fitted.items()), key=lambda x: (-x[0], x[1]))
     best = None
-    for s0, k in scored[:VERIFY_REFINED]:
+    for _, k in second[:VERIFY_REFINED]:
         _, a, rule = hyps[k]
         T = check.fit(fitted[k], coarse=False, anchor=hyps[k][0])
-        v = check.score(T, region)
+        v = checked(T, False)
         if best is None or v["score"] > best[0]["score"]:
             best = (v, T, a, k, rule)
     v, T, a, k, rule = best
     info = {"mode": mode, "hypotheses": len(hyps), "attitudes": [f"S{x + 1}" for x in attitudes],
-            "tree_coarse_score": next(s for s, j in scored if j == 0), "chosen_hypothesis": k, "chosen_rule": rule,
-            "chosen_attitude": f"S{a + 1}", "kept_tree": bool(k == 0), "score": v["score"], "agree": v["agree"],
+            "tree_first_score": next(s for s, j in first_stage if j == 0), "chosen_hypothesis": k,
+            "chosen_rule": rule, "chosen_attitude": f"S{a + 1}", "kept_tree": bool(k == 0), "score": v["score"],
+            "depth_score": v["depth_score"], "edge_support": v["edge_support"], "agree": v["agree"],
             "contradict": v["contradict"], "region_covered": v["region_covered"]}
     return T, a, v, info

@@ -1,0 +1,108 @@
+"""The verification's pieces with known answers: the predicted depth map and edges of a box,
+the edge shift that puts a slid box back, and the near-repeat filter of the hypotheses."""
+
+from types import SimpleNamespace
+
+import cv2
+import numpy as np
+import trimesh
+
+from scenes.part import surface_samples
+from scenes.transforms import axis_angle_matrix, make_transform
+from sim.rig import intrinsics
+from vision.verify import DepthCheck, _distinct_poses
+
+W, H = 320, 240
+K = intrinsics(W, H, 40.0)
+BOX = (0.040, 0.030, 0.020)
+
+
+def _check(edges=None, depth=None):
+    mesh = trimesh.creation.box(extents=BOX)
+    points, normals = surface_samples(mesh, 40000, seed=1)
+    model = SimpleNamespace(dense_points=points, dense_normals=normals)
+    maps = SimpleNamespace(depth=np.full((H, W), np.nan) if depth is None else depth,
+                           needles=[SimpleNamespace(normals=np.zeros((H, W, 3)), solved=np.zeros((H, W), bool))],
+                           edges=None if edges is None else SimpleNamespace(edges=edges))
+    return DepthCheck(model, maps, SimpleNamespace(K=K))
+
+
+def _box_pose(dx=0.0, dy=0.0):
+    # the box turned 0.3 rad about the view, its top face 0.4 m from the camera, facing it
+    R = axis_angle_matrix(np.array([0.0, 0.0, 1.0]), 0.3) @ axis_angle_matrix(np.array([1.0, 0.0, 0.0]), np.pi)
+    return make_transform(R, [dx, dy, 0.4 + BOX[2] / 2])
+
+
+def _outline(T):
+    """The box's image edges drawn independently: the outline of the hull of its projected
+    corners and of its near face (head-on, the side faces are slivers)."""
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * np.array(BOX) / 2
+    q = corners @ T[:3, :3].T + T[:3, 3]
+    uv = q @ K.T
+    uv = uv[:, :2] / uv[:, 2:]
+    img = np.zeros((H, W), np.uint8)
+    hull = cv2.convexHull(np.round(uv).astype(np.int32))
+    cv2.polylines(img, [hull], True, 1, 1)
+    near = q[:, 2] < T[2, 3]
+    face = cv2.convexHull(np.round(uv[near]).astype(np.int32))
+    cv2.polylines(img, [face], True, 1, 1)
+    return img.astype(bool)
+
+
+def test_the_predicted_depth_map_is_the_near_face_of_the_box():
+    check = _check()
+    T = _box_pose()
+    pix, z, n = check.predict(T)
+    assert np.all(np.diff(pix) > 0)  # one sample per pixel, in pixel order
+    near = np.abs(z - 0.4) < 1e-9 + 1e-6
+    assert near.mean() > 0.95  # head-on, the near face fills nearly all of it
+    assert np.allclose(n[near], [0.0, 0.0, -1.0], atol=1e-9)
+    # its pixels cover the near face's projected area (the samples leave some gaps)
+    area = BOX[0] * BOX[1] * (K[0, 0] / 0.4) ** 2
+    assert 0.6 * area < near.sum() < 1.05 * area
+
+
+def test_the_predicted_edges_lie_on_the_box_outline():
+    T = _box_pose()
+    truth = _outline(T)
+    check = _check(edges=truth)
+    top, left, e = check.predicted_edges(T)
+    rows, cols = np.nonzero(e)
+    # back to full-resolution pixel centres
+    u, v = 2 * (cols + left) + 0.5, 2 * (rows + top) + 0.5
+    far = cv2.distanceTransform((~truth).astype(np.uint8), cv2.DIST_L2, 3)
+    d = far[np.clip(np.round(v).astype(int), 0, H - 1), np.clip(np.round(u).astype(int), 0, W - 1)]
+    assert len(u) > 50 and np.mean(d <= 2.5) > 0.9
+    # ... and the support of the true pose is nearly all of them
+    assert check.edge_shift(T, reach_px=0)[1] > 0.9
+
+
+def test_the_edge_shift_puts_a_slid_box_back():
+    truth = _box_pose()
+    check = _check(edges=_outline(truth))
+    slid = _box_pose(0.006, -0.004)  # 6 mm right, 4 mm up: ~35 and ~23 pixels
+    moved, support = check.edge_shift(slid, reach_px=48)
+    assert np.linalg.norm(moved[:3, 3] - truth[:3, 3]) < 0.0012  # within a halved pixel
+    assert np.allclose(moved[:3, :3], slid[:3, :3])  # a shift only
+    assert support > 0.9
+    assert check.edge_shift(slid, reach_px=0)[1] < 0.5  # where it was, its edges missed
+    # no edge map: the pose stays, with no support
+    same, none = _check().edge_shift(slid)
+    assert np.array_equal(same, slid) and none == 0.0
+
+
+def test_the_edges_hidden_behind_a_nearer_surface_are_not_predicted():
+    T = _box_pose()
+    depth = np.full((H, W), np.nan)
+    depth[:, : W // 2] = 0.3  # something 10 cm nearer covers the left half
+    top, left, e = _check(edges=_outline(T), depth=depth).predicted_edges(T)
+    cols = np.nonzero(e)[1] + left
+    assert len(cols) and np.all(2 * cols + 1 >= W // 2 - 2)
+
+
+def test_near_repeats_of_a_pose_are_left_out():
+    a = make_transform(np.eye(3), [0.0, 0.0, 0.4])
+    b = make_transform(axis_angle_matrix(np.array([0.0, 1.0, 0.0]), np.radians(2.0)), [0.001, 0.0, 0.4])
+    c = make_transform(axis_angle_matrix(np.array([0.0, 1.0, 0.0]), np.radians(5.0)), [0.0, 0.0, 0.4])
+    d = make_transform(np.eye(3), [0.0, 0.005, 0.4])
+    assert _distinct_poses([a, b, c, d, a]) == [0, 2, 3]
