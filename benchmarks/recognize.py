@@ -51,7 +51,7 @@ def scene_for(work, name, height, seed, count):
     return folder, load_scene(folder)
 
 
-def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0):
+def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0, bin_scenes=None):
     from sim.score import poses_document, score_scene
     from tree.apparent import Sensor
     from tree.compile import cached_tree
@@ -67,7 +67,8 @@ def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0):
             per = {"targets": 0, "ar": [], "add": 0.0, "adds": 0.0, "attitude": [], "tree_attitude": [], "top": [],
                    "seconds": [], "maps_seconds": [], "detections": 0, "ambiguous": 0, "kept_tree": 0,
                    "ppf": [], "ppf_seconds": []}
-            for seed in range(1, scenes + 1):
+            n_scenes = (bin_scenes or {}).get(height, scenes)
+            for seed in range(1, n_scenes + 1):
                 folder, scene = scene_for(work, name, height, seed, count)
                 t0 = time.perf_counter()
                 maps = compute_maps(scene.images, scene.cameras, scene.lights, scene.recipe.bin)
@@ -113,7 +114,7 @@ def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0):
             def share(xs):
                 return sum(xs) / len(xs) if xs else None
 
-            rows.append({"part": name, "bin_height_m": height, "scenes": scenes, "parts_per_scene": count,
+            rows.append({"part": name, "bin_height_m": height, "scenes": n_scenes, "parts_per_scene": count,
                          "targets": per["targets"], "AR": pooled(1), "AR_MSSD": pooled(2), "AR_MSPD": pooled(3),
                          "AR_VSD": pooled(4),
                          "ADD_recall": per["add"] / per["targets"] if per["targets"] else None,
@@ -142,21 +143,21 @@ def report(res):
 
     lines = ["# Recognition benchmark", "",
              f"Machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, mitsuba {m['mitsuba']}, {m['system']}.",
-             f"{res['settings']['scenes']} scenes of {res['settings']['count']} parts per part and bin (seeds 1.."
-             f"{res['settings']['scenes']}), default quality (640x480, 64 spp), the default rig (lights 40 deg from "
+             f"Scenes of {res['settings']['count']} parts, as many per part and bin as the table says (seeds 1..N), "
+             "default quality (640x480, 64 spp), the default rig (lights 40 deg from "
              f"the vertical); bin 0.30 x 0.20 m at the heights listed (0.15 m is the default). Verification: "
              f"`{res['settings']['verify']}`. AR and ADD(-S) over the instances at least 0.5 visible (pooled over the "
              "scenes); attitude right over the detections from instances at least 0.7 visible (after the "
              "verification / the tree's classification alone); top-5: the share of each scene's 5 best-scored "
              "detections that are correct (MSSD < 0.1 diameter); time: recognising every candidate region, the "
              "maps apart.", "",
-             "| part | bin m | targets | AR | AR MSSD | AR MSPD | AR VSD | ADD | ADD-S | attitude right (tree) | "
+             "| part | bin m | scenes | targets | AR | AR MSSD | AR MSPD | AR VSD | ADD | ADD-S | attitude right (tree) | "
              "top-5 correct | detections (kept the tree's answer) | recognition s mean / max | maps s | "
              "PPF baseline AR (scenes) | PPF s |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
         lines.append(
-            f"| {r['part']} | {r['bin_height_m']:.2f} | {r['targets']} | {f(r['AR'])} | {f(r['AR_MSSD'])} | "
+            f"| {r['part']} | {r['bin_height_m']:.2f} | {r['scenes']} | {r['targets']} | {f(r['AR'])} | {f(r['AR_MSSD'])} | "
             f"{f(r['AR_MSPD'])} | {f(r['AR_VSD'])} | {f(r['ADD_recall'])} | {f(r['ADD-S_recall'])} | "
             f"{f(r['attitude_right_visible_0.7'], '.0%')} ({f(r['tree_attitude_right_visible_0.7'], '.0%')}) of "
             f"{r['attitude_count']} | {f(r['top5_correct'], '.0%')} | {r['detections']} ({r['kept_tree']}) | "
@@ -188,13 +189,24 @@ def main():
     ap.add_argument("--ppf-bins", nargs="*", type=float, default=[],
                     help="run the point-pair-feature baseline (needs .venv-ppf) on the scenes of these bin heights")
     ap.add_argument("--ppf-scenes", type=int, default=1, help="... on this many of their scenes")
+    ap.add_argument("--bin-scenes", nargs="*", default=[], metavar="HEIGHT=N",
+                    help="this many scenes for the bin of this height (default: --scenes)")
     ap.add_argument("--work", default=str(Path.home() / ".cache" / "binpick" / "bench-scenes"))
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
-    rows = run(args.parts, args.scenes, args.count, args.bins, args.verify, args.work, args.ppf_bins, args.ppf_scenes)
+    bin_scenes = {}
+    for item in args.bin_scenes:
+        try:
+            h, n = item.split("=")
+            bin_scenes[float(h)] = int(n)
+        except ValueError:
+            ap.error(f"--bin-scenes: {item!r}; expected HEIGHT=N, e.g. 0.15=3")
+    rows = run(args.parts, args.scenes, args.count, args.bins, args.verify, args.work, args.ppf_bins, args.ppf_scenes,
+               bin_scenes)
     res = {"machine": machine("mitsuba", "opencv-python-headless"),
-           "settings": {"scenes": args.scenes, "count": args.count, "bins": args.bins, "verify": args.verify,
+           "settings": {"scenes": args.scenes, "bin_scenes": bin_scenes, "count": args.count, "bins": args.bins,
+                        "verify": args.verify,
                         "ppf_bins": args.ppf_bins, "ppf_scenes": args.ppf_scenes},
            "rows": rows}
     write_results(args.out, "recognize", res, report)

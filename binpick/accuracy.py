@@ -26,6 +26,7 @@ SET = (("holed_block", 1), ("holed_block", 2), ("l_bracket", 1), ("l_bracket", 2
 COUNT = 10
 BIN = (0.30, 0.20, 0.08)
 TREE_SAMPLES = 8
+VERIFY = "sweep"  # the recognizer's default verification
 TOLERANCE = 0.05  # AR may drop by this much before the test fails
 BASELINE_NAME = Path("tests") / "data" / "accuracy_baseline.json"
 BASELINE = Path(__file__).resolve().parents[1] / BASELINE_NAME  # in a checkout of the repository
@@ -80,7 +81,7 @@ def run_set(work, *, progress=None):
             scene = load_scene(folder)
         say(f"recognising {folder.name}")
         maps = compute_maps(scene.images, scene.cameras, scene.lights, scene.recipe.bin)
-        rec = recognize(maps, scene.cameras[0], trees[name], parts[name], scene.recipe.bin)
+        rec = recognize(maps, scene.cameras[0], trees[name], parts[name], scene.recipe.bin, verify_mode=VERIFY)
         doc = poses_document(rec, folder, scene, trees[name], maps.labels, strategy="height")
         json.dumps(doc, allow_nan=False)  # what binpick recognize writes must be plain JSON
         s = score_scene(scene, doc, {name: parts[name]}, trees={name: trees[name]})
@@ -88,7 +89,7 @@ def run_set(work, *, progress=None):
     from sim.backend import mitsuba
 
     out = {"set": [list(x) for x in SET], "count": COUNT, "bin": list(BIN), "tree_samples": TREE_SAMPLES,
-           "variant": mitsuba()[1], "parts": {}, "seconds": time.perf_counter() - t0}
+           "variant": mitsuba()[1], "verify": VERIFY, "parts": {}, "seconds": time.perf_counter() - t0}
     for name, scores in per.items():
         rows = [s["parts"][name]["visible>=0.1"] for s in scores]
         n = sum(r.get("targets", 0) for r in rows)
@@ -131,6 +132,8 @@ def compare(now, baseline, *, tolerance=TOLERANCE):
     failures, changes = [], []
     if baseline.get("variant") not in (None, now.get("variant")):
         changes.append(f"Mitsuba variant: {baseline['variant']} -> {now.get('variant')} (images differ)")
+    if baseline.get("verify") not in (None, now.get("verify")):
+        changes.append(f"verification: {baseline['verify']} -> {now.get('verify')}")
     for name, old in baseline["parts"].items():
         new = now["parts"].get(name)
         if new is None:

@@ -18,15 +18,19 @@ paper picks the top of the pile, or largest first):
    (:func:`vision.interpretation.placed`).
 4. **Verification and refinement within the group** (not in the paper; ``verify_mode``): the
    attitude so far is continuous (A1 takes the region's mean normal, not a dome direction),
-   but it carries the needle map's error, the region centre's bias under occlusion, and the
-   half turn or the class the tree could not settle. The hypotheses (:func:`vision.verify.hypotheses`: the
-   tree's answer, the other candidates of its attitude, and in ``all`` those of every
-   attitude whose work regions look like the region) are each fitted to the maps
-   (:meth:`vision.verify.DepthCheck.fit`: a point-to-plane ICP of the part's predicted visible surface onto
-   the stereo depth, pulled onto the needle map's normals) and checked
-   (:meth:`vision.verify.DepthCheck.score`: does the sensor see the surface the pose predicts?); the best
-   checked is kept (:func:`vision.verify.verify`). With ``none``, the tree's answer is refined
-   by an ICP on the region's points alone (:func:`vision.verify.refine`).
+   but it carries the needle map's error, the region centre's bias under occlusion (a region
+   is often a piece of a face), and the half turn or the class the tree could not settle. The
+   hypotheses (:func:`vision.verify.hypotheses`) are the tree's answer and the other candidates
+   of its attitude. In ``all`` they add those of every attitude whose work regions look like the
+   region; in ``sweep`` (the default) every work region of every attitude, turned about the
+   observed normal.
+   :func:`vision.verify.verify` slides each one along the image to where its predicted edges lie
+   on the edge map (:meth:`vision.verify.DepthCheck.edge_shift`). It then fits the best of them
+   to the maps (:meth:`vision.verify.DepthCheck.fit`: a point-to-plane ICP of the part's
+   predicted visible surface onto the stereo depth, pulled onto the needle map's normals). The
+   pose kept is the one the sensor supports best (:meth:`vision.verify.DepthCheck.score`, times
+   the edge support). With ``none``, the tree's answer is refined by an ICP on the region's
+   points alone (:func:`vision.verify.refine`).
 
 Each detection carries a confidence (the verification's score; with ``none``, the share of the
 region's points within ``INLIER_M`` of the fitted surface, halved for an ambiguous class), the

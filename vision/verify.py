@@ -4,6 +4,9 @@ of :mod:`vision.recognize` (not in the paper).
 - :class:`DepthCheck`: the part's predicted depth map for a pose, compared with the stereo depth
   map and the needle map (:meth:`DepthCheck.score`), and the fit of a pose to them
   (:meth:`DepthCheck.fit`, a projective point-to-plane ICP pulled onto the measured normals);
+  its predicted edges (:meth:`DepthCheck.predicted_edges`) and the image shift that lays them
+  on the edge map (:meth:`DepthCheck.edge_shift`: the position along a face, which the depth
+  cannot give);
 - :func:`hypotheses` and :func:`verify`: the poses to choose among (the tree's answer first) and
   the choice;
 - :func:`refine` and :func:`explained`: without verification, an ICP of the part's surface onto
@@ -148,7 +151,11 @@ class DepthCheck:
         self.K_half = self.K.copy()
         self.K_half[:2, :] *= 0.5
         self.K_half[:2, 2] -= 0.25  # pixel centres: u' = (u + 0.5) / 2 - 0.5
-        self.depth_half = np.asarray(maps.depth, dtype=np.float64)[:2 * self.shape_half[0]:2, :2 * self.shape_half[1]:2]
+        h2, w2 = self.shape_half
+        blocks = np.asarray(maps.depth, dtype=np.float64)[:2 * h2, :2 * w2].reshape(h2, 2, w2, 2)
+        have = np.isfinite(blocks).sum(axis=(1, 3))
+        total = np.where(np.isfinite(blocks), blocks, 0.0).sum(axis=(1, 3))
+        self.depth_half = np.where(have > 0, total / np.maximum(have, 1), np.nan)  # each block's mean depth
         self.points, self.point_normals = model.dense_points, model.dense_normals
         self.offsets = np.einsum("ij,ij->i", self.points, self.point_normals)  # n . p, object frame
         self.near_edge = None
@@ -162,11 +169,12 @@ class DepthCheck:
             self.near_edge = near[:2 * h2, :2 * w2].reshape(h2, 2, w2, 2).any(axis=(1, 3)).astype(np.float32)
 
     def predicted_edges(self, T):
-        """``(top, left, image)``: the predicted edges at pose ``T``, a (h, w) float32 image of
-        0 and 1 placed at row ``top``, column ``left``: the predicted silhouette's outline and
-        the creases inside it (neighbouring pixels whose predicted normals differ by more than
-        :data:`EDGE_CREASE_DEG` or depths by more than :data:`EDGE_STEP_M`); None when the part
-        is out of sight."""
+        """``(top, left, image, depth)``: the predicted edges at pose ``T`` on the halved image
+        (:attr:`shape_half`), a (h, w) float32 image of 0 and 1 placed at row ``top``, column
+        ``left``: the predicted silhouette's outline and the creases inside it (neighbouring
+        pixels whose predicted normals differ by more than :data:`EDGE_CREASE_DEG` or depths by
+        more than :data:`EDGE_STEP_M`), less those a nearer measured surface hides; and the
+        median predicted z of those edges, metres. None when the part is out of sight."""
         import cv2
 
         pix, z, n = self.predict(T, coarse=True, half=True)
@@ -178,7 +186,8 @@ class DepthCheck:
         hh, ww = int(v.max()) - top + 2, int(u.max()) - left + 2
         mask = np.zeros((hh, ww), dtype=np.uint8)
         mask[v - top, u - left] = 1
-        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))  # the samples' gaps
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT,
+                                borderValue=0)  # the samples' gaps
         edge = (mask > 0) & (cv2.erode(mask, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT,
                                        borderValue=0) == 0)
         Z = np.full((hh, ww), np.nan)
@@ -207,24 +216,30 @@ class DepthCheck:
         with np.errstate(invalid="ignore"):
             hidden = zm < zp - VERIFY_DEPTH_M
         edge[rows[hidden], cols[hidden]] = False
-        return top, left, edge.astype(np.float32)
+        kept = edge[rows, cols] & np.isfinite(zp)
+        depth = float(np.median(zp[kept])) if kept.any() else float(np.nanmedian(z))
+        return top, left, edge.astype(np.float32), depth
 
     def edge_shift(self, T, *, reach_px=EDGE_REACH_PX):
         """``(T, support)``: ``T`` moved parallel to the image plane by the pixel shift, within
-        ``reach_px``, that lays the most of its predicted edges (:meth:`predicted_edges`) on
-        observed ones (the edge map, within :data:`EDGE_NEAR_PX`), and that share: the
-        position within the face that the depth cannot give (a face slides along itself)."""
+        ``reach_px`` (full pixels, searched in halved ones), that lays the most of its predicted
+        edges (:meth:`predicted_edges`) on observed ones (the edge map, within
+        :data:`EDGE_NEAR_PX`), and that share (the *edge support*: 1 without an edge map, 0 for
+        a part out of sight): the position within the face that the depth cannot give (a face
+        slides along itself). Of shifts that tie, the smallest is taken."""
         import cv2
 
-        pred = None if self.near_edge is None else self.predicted_edges(T)
+        if self.near_edge is None:  # no edge map: the depth check decides alone
+            return T, 1.0
+        pred = self.predicted_edges(T)
         if pred is None:
             return T, 0.0
-        top, left, tmpl = pred
+        top, left, tmpl, depth = pred
         total = float(tmpl.sum())
         if total < 10:
             return T, 0.0
         h, w = self.shape_half
-        reach_px = int(round(reach_px / 2))
+        reach_px = int(reach_px) // 2  # halved pixels
         th, tw = tmpl.shape
         r0, c0 = top - reach_px, left - reach_px
         window = np.zeros((th + 2 * reach_px, tw + 2 * reach_px), dtype=np.float32)
@@ -234,16 +249,15 @@ class DepthCheck:
             return T, 0.0
         window[a0 - r0:a1 - r0, b0 - c0:b1 - c0] = self.near_edge[a0:a1, b0:b1]
         hits = cv2.matchTemplate(window, tmpl, cv2.TM_CCORR)  # (2 reach + 1)^2: edges landing near edges
-        dv, du = np.unravel_index(int(np.argmax(hits)), hits.shape)
-        # prefer no shift on a tie (a featureless stretch)
-        if hits[reach_px, reach_px] >= hits[dv, du] - 1e-6:
-            dv, du = reach_px, reach_px
-        dv, du = dv - reach_px, du - reach_px
-        z = float(T[2, 3])
+        # of the shifts within half an edge pixel of the best, the smallest (the tolerance and the
+        # halving make flat tops; a featureless stretch leaves the pose where it was)
+        rows, cols = np.nonzero(hits >= hits.max() - 0.5)
+        k = int(np.argmin((rows - reach_px) ** 2 + (cols - reach_px) ** 2))
+        dv, du = int(rows[k]) - reach_px, int(cols[k]) - reach_px
         moved = np.array(T, dtype=np.float64)
-        moved[0, 3] += du * z / self.K_half[0, 0]
-        moved[1, 3] += dv * z / self.K_half[1, 1]
-        return moved, float(hits[dv + reach_px, du + reach_px]) / total
+        moved[0, 3] += du * depth / self.K_half[0, 0]  # the edges lie at their own depth, not the origin's
+        moved[1, 3] += dv * depth / self.K_half[1, 1]
+        return moved, float(hits[rows[k], cols[k]]) / total
 
     def predict(self, T, *, coarse=False, half=False):
         """``(pixels, z, normals)``: the predicted depth map at pose ``T`` (flat pixel indices);
@@ -355,8 +369,9 @@ def _distinct_poses(poses, *, degrees=3.0, metres=0.003):
     """Indices of ``poses`` ((4, 4) each) with near repeats (within the turn and shift) left out."""
     P = np.asarray(poses, dtype=np.float64).reshape(-1, 4, 4)
     cos = (np.einsum("aij,bij->ab", P[:, :3, :3], P[:, :3, :3]) - 1) / 2  # cos of the turn between each two
-    near = (cos >= np.cos(np.radians(degrees)) - 1e-12) & (
-        np.linalg.norm(P[:, None, :3, 3] - P[None, :, :3, 3], axis=-1) <= metres)
+    t = P[:, :3, 3]
+    sq = (t * t).sum(axis=1)
+    near = (cos >= np.cos(np.radians(degrees)) - 1e-12) & (sq[:, None] + sq[None] - 2 * t @ t.T <= metres**2 + 1e-12)
     keep = []
     for k in range(len(P)):
         if not near[k, keep].any():
@@ -417,7 +432,7 @@ def verify(model, check, view, region, first, attitude, *, mode="sweep"):
     best = None
     for _, k in second[:VERIFY_REFINED]:
         _, a, rule = hyps[k]
-        T = check.fit(fitted[k], coarse=False, anchor=hyps[k][0])
+        T = check.fit(fitted[k], coarse=False, anchor=placed[k][0])
         v = checked(T, False)
         if best is None or v["score"] > best[0]["score"]:
             best = (v, T, a, k, rule)

@@ -5,6 +5,7 @@ from types import SimpleNamespace
 
 import cv2
 import numpy as np
+import pytest
 import trimesh
 
 from scenes.part import surface_samples
@@ -17,8 +18,8 @@ K = intrinsics(W, H, 40.0)
 BOX = (0.040, 0.030, 0.020)
 
 
-def _check(edges=None, depth=None):
-    mesh = trimesh.creation.box(extents=BOX)
+def _check(edges=None, depth=None, box=BOX):
+    mesh = trimesh.creation.box(extents=box)
     points, normals = surface_samples(mesh, 40000, seed=1)
     model = SimpleNamespace(dense_points=points, dense_normals=normals)
     maps = SimpleNamespace(depth=np.full((H, W), np.nan) if depth is None else depth,
@@ -27,16 +28,16 @@ def _check(edges=None, depth=None):
     return DepthCheck(model, maps, SimpleNamespace(K=K))
 
 
-def _box_pose(dx=0.0, dy=0.0):
-    # the box turned 0.3 rad about the view, its top face 0.4 m from the camera, facing it
-    R = axis_angle_matrix(np.array([0.0, 0.0, 1.0]), 0.3) @ axis_angle_matrix(np.array([1.0, 0.0, 0.0]), np.pi)
-    return make_transform(R, [dx, dy, 0.4 + BOX[2] / 2])
+def _box_pose(dx=0.0, dy=0.0, turn=0.3, box=BOX):
+    # the box turned ``turn`` rad about the view, its top face 0.4 m from the camera, facing it
+    R = axis_angle_matrix(np.array([0.0, 0.0, 1.0]), turn) @ axis_angle_matrix(np.array([1.0, 0.0, 0.0]), np.pi)
+    return make_transform(R, [dx, dy, 0.4 + box[2] / 2])
 
 
-def _outline(T):
+def _outline(T, box=BOX):
     """The box's image edges drawn independently: the outline of the hull of its projected
     corners and of its near face (head-on, the side faces are slivers)."""
-    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * np.array(BOX) / 2
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * np.array(box) / 2
     q = corners @ T[:3, :3].T + T[:3, 3]
     uv = q @ K.T
     uv = uv[:, :2] / uv[:, 2:]
@@ -62,40 +63,53 @@ def test_the_predicted_depth_map_is_the_near_face_of_the_box():
     assert 0.6 * area < near.sum() < 1.05 * area
 
 
-def test_the_predicted_edges_lie_on_the_box_outline():
-    T = _box_pose()
+@pytest.mark.parametrize("turn", [0.0, 0.3])
+def test_the_predicted_edges_lie_on_the_box_outline(turn):
+    T = _box_pose(turn=turn)
     truth = _outline(T)
     check = _check(edges=truth)
-    top, left, e = check.predicted_edges(T)
+    top, left, e, depth = check.predicted_edges(T)
+    assert depth == pytest.approx(0.4, abs=0.002)  # the near face's outline and creases
     rows, cols = np.nonzero(e)
     # back to full-resolution pixel centres
     u, v = 2 * (cols + left) + 0.5, 2 * (rows + top) + 0.5
     far = cv2.distanceTransform((~truth).astype(np.uint8), cv2.DIST_L2, 3)
     d = far[np.clip(np.round(v).astype(int), 0, H - 1), np.clip(np.round(u).astype(int), 0, W - 1)]
     assert len(u) > 50 and np.mean(d <= 2.5) > 0.9
+    # a halved pixel spans two: none lies more than one halved pixel outside the outline
+    assert np.mean(d <= 1.5) > 0.7
     # ... and the support of the true pose is nearly all of them
     assert check.edge_shift(T, reach_px=0)[1] > 0.9
 
 
-def test_the_edge_shift_puts_a_slid_box_back():
-    truth = _box_pose()
-    check = _check(edges=_outline(truth))
-    slid = _box_pose(0.006, -0.004)  # 6 mm right, 4 mm up: ~35 and ~23 pixels
-    moved, support = check.edge_shift(slid, reach_px=48)
-    assert np.linalg.norm(moved[:3, 3] - truth[:3, 3]) < 0.0012  # within a halved pixel
+@pytest.mark.parametrize("turn, box", [(0.3, BOX), (0.0, BOX), (0.3, (0.040, 0.030, 0.100))])
+def test_the_edge_shift_puts_a_slid_box_back(turn, box):
+    truth = _box_pose(turn=turn, box=box)
+    check = _check(edges=_outline(truth, box), box=box)
+    slid = _box_pose(0.015, -0.010, turn=turn, box=box)  # 15 mm right, 10 mm up: 16 and 11 pixels
+    assert np.linalg.norm(check.edge_shift(slid, reach_px=8)[0][:3, 3] - truth[:3, 3]) > 0.008  # out of reach
+    moved, support = check.edge_shift(slid, reach_px=40)
+    # within half a halved pixel on each axis (0.91 mm at 0.4 m), also for the tall box, whose
+    # origin lies 5 cm behind the face whose edges are matched (scaled by the origin's depth,
+    # the shift would be 1.6 mm too long)
+    half = 0.5 * 0.4 / (K[0, 0] / 2)
+    assert np.all(np.abs(moved[:2, 3] - truth[:2, 3]) <= half + 1e-4) and moved[2, 3] == truth[2, 3]
     assert np.allclose(moved[:3, :3], slid[:3, :3])  # a shift only
     assert support > 0.9
     assert check.edge_shift(slid, reach_px=0)[1] < 0.5  # where it was, its edges missed
-    # no edge map: the pose stays, with no support
-    same, none = _check().edge_shift(slid)
-    assert np.array_equal(same, slid) and none == 0.0
+
+
+def test_without_an_edge_map_the_pose_stays_and_the_depth_check_decides():
+    slid = _box_pose(0.015, -0.010)
+    same, support = _check().edge_shift(slid)
+    assert np.array_equal(same, slid) and support == 1.0
 
 
 def test_the_edges_hidden_behind_a_nearer_surface_are_not_predicted():
     T = _box_pose()
     depth = np.full((H, W), np.nan)
     depth[:, : W // 2] = 0.3  # something 10 cm nearer covers the left half
-    top, left, e = _check(edges=_outline(T), depth=depth).predicted_edges(T)
+    top, left, e, _ = _check(edges=_outline(T), depth=depth).predicted_edges(T)
     cols = np.nonzero(e)[1] + left
     assert len(cols) and np.all(2 * cols + 1 >= W // 2 - 2)
 
