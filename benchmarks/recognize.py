@@ -150,7 +150,8 @@ def report(res):
              "scenes); attitude right over the detections from instances at least 0.7 visible (after the "
              "verification / the tree's classification alone); top-5: the share of each scene's 5 best-scored "
              "detections that are correct (MSSD < 0.1 diameter); time: recognising every candidate region, the "
-             "maps apart.", "",
+             "maps apart." + (f" Run as {res['settings']['parallel']}." if res["settings"].get("parallel") else ""),
+             "",
              "| part | bin m | scenes | targets | AR | AR MSSD | AR MSPD | AR VSD | ADD | ADD-S | attitude right (tree) | "
              "top-5 correct | detections (kept the tree's answer) | recognition s mean / max | maps s | "
              "PPF baseline AR (scenes) | PPF s |",
