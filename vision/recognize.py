@@ -176,10 +176,14 @@ class SceneRegions:
         """Flat indices of the region's pixels, ascending."""
         return self._pixels.get(int(label), np.zeros(0, dtype=np.int64))
 
+    def depth_pixels(self, label):
+        """Flat indices of the region's pixels that have a depth, ascending."""
+        p = self.pixels(label)
+        return p[self.with_depth[p]]
+
     def points(self, label, *, limit=None):
         """As :func:`vision.interpretation.region_points` of the region."""
-        p = self.pixels(label)
-        v, u = np.divmod(p[self.with_depth[p]], np.shape(self.maps.labels)[1])
+        v, u = np.divmod(self.depth_pixels(label), np.shape(self.maps.labels)[1])
         return pixel_points(v, u, self.maps.depth, self.K, limit=limit)
 
     def centre(self, label):
@@ -373,7 +377,7 @@ def read_region(model, regions, label, brothers, *, check=None, mode="sweep"):
     T, final, v, info = verify(model, check, view, region, T, attitude, mode=mode)
     trace.append({"step": "verification", **info})
     explained_labels = np.unique(maps.labels.ravel()[v["agreeing_pixels"]])
-    seen = [(int(b), regions.pixels(b)[regions.with_depth[regions.pixels(b)]]) for b in explained_labels
+    seen = [(int(b), regions.depth_pixels(b)) for b in explained_labels
             if b > 0 and b != label]
     ours = [b for b, p in seen if len(p) and np.isin(p, v["agreeing_pixels"]).mean() >= 0.5]
     return Detection(model.part.name, T, float(v["score"]), int(label), int(final),
