@@ -4,7 +4,7 @@ and scored like BOP (``sim/score.py``), per part and bin.
 Usage::
 
     python benchmarks/recognize.py [--parts NAME ...] [--scenes N] [--count 30] \\
-        [--bins 0.15 0.08] [--verify sweep] [--work DIR]
+        [--bins 0.15 0.08] [--verify sweep] [--workers N] [--work DIR]
 
 Scenes are rendered at ``default`` quality into ``--work`` (kept, so a rerun only recognises
 again) with seeds 1..N; the tree of each part is compiled (cached) for the default rig. For
@@ -51,7 +51,7 @@ def scene_for(work, name, height, seed, count):
     return folder, load_scene(folder)
 
 
-def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0, bin_scenes=None):
+def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0, bin_scenes=None, workers=None):
     from sim.score import poses_document, score_scene
     from tree.apparent import Sensor
     from tree.compile import cached_tree
@@ -73,7 +73,7 @@ def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0, 
                 t0 = time.perf_counter()
                 maps = compute_maps(scene.images, scene.cameras, scene.lights, scene.recipe.bin)
                 t_maps = time.perf_counter() - t0
-                rec = recognize(maps, scene.cameras[0], tree, part, scene.recipe.bin, verify_mode=verify)
+                rec = recognize(maps, scene.cameras[0], tree, part, scene.recipe.bin, verify_mode=verify, workers=workers)
                 doc = poses_document(rec, folder, scene, tree, maps.labels, strategy="height")
                 s = score_scene(scene, doc, {name: part}, trees={name: tree})
                 row = s["parts"][name]["visible>=0.5"]
@@ -150,7 +150,9 @@ def report(res):
              "scenes); attitude right over the detections from instances at least 0.7 visible (after the "
              "verification / the tree's classification alone); top-5: the share of each scene's 5 best-scored "
              "detections that are correct (MSSD < 0.1 diameter); time: recognising every candidate region, the "
-             "maps apart." + (f" Run as {res['settings']['parallel']}." if res["settings"].get("parallel") else ""),
+             "maps apart, one scene at a time with "
+             f"{res['settings'].get('workers', 1)} verification worker(s)." +
+             (f" Run as {res['settings']['parallel']}." if res["settings"].get("parallel") else ""),
              "",
              "| part | bin m | scenes | targets | AR | AR MSSD | AR MSPD | AR VSD | ADD | ADD-S | attitude right (tree) | "
              "top-5 correct | detections (kept the tree's answer) | recognition s mean / max | maps s | "
@@ -192,6 +194,7 @@ def main():
     ap.add_argument("--ppf-scenes", type=int, default=1, help="... on this many of their scenes")
     ap.add_argument("--bin-scenes", nargs="*", default=[], metavar="HEIGHT=N",
                     help="this many scenes for the bin of this height (default: --scenes)")
+    ap.add_argument("--workers", type=int, default=None, help="verification processes (default: one per core)")
     ap.add_argument("--work", default=str(Path.home() / ".cache" / "binpick" / "bench-scenes"))
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
     args = ap.parse_args()
@@ -204,10 +207,12 @@ def main():
         except ValueError:
             ap.error(f"--bin-scenes: {item!r}; expected HEIGHT=N, e.g. 0.15=3")
     rows = run(args.parts, args.scenes, args.count, args.bins, args.verify, args.work, args.ppf_bins, args.ppf_scenes,
-               bin_scenes)
+               bin_scenes, args.workers)
+    from vision.workers import processes
+
     res = {"machine": machine("mitsuba", "opencv-python-headless"),
            "settings": {"scenes": args.scenes, "bin_scenes": bin_scenes, "count": args.count, "bins": args.bins,
-                        "verify": args.verify,
+                        "verify": args.verify, "workers": processes(args.workers),
                         "ppf_bins": args.ppf_bins, "ppf_scenes": args.ppf_scenes},
            "rows": rows}
     write_results(args.out, "recognize", res, report)

@@ -134,6 +134,8 @@ def build_parser():
                    help="what the depth, needle and edge maps choose among: nothing (the tree's answer), the "
                         "candidates of the tree's attitude, of every attitude that looks alike, or those plus every "
                         "work region of every attitude turned about the region's normal (default: sweep)")
+    p.add_argument("--workers", type=_int_at_least(1, "a positive integer"), default=None,
+                   help="processes that verify the hypotheses (default: one per core; the poses do not depend on it)")
     p.add_argument("--out", required=True, metavar="POSES.json", help="poses file to write")
     p.set_defaults(func=cmd_recognize)
 
@@ -442,7 +444,8 @@ def cmd_recognize(args):
     t0 = time.perf_counter()
     maps = compute_maps(scene.images, scene.cameras, scene.lights, scene.recipe.bin)
     rec = recognize(maps, scene.cameras[0], tree, match[0], scene.recipe.bin, strategy=args.strategy,
-                    limit=args.targets, verify_mode=args.verify)
+                    limit=args.targets, verify_mode=args.verify,
+                    workers=args.workers)
     doc = poses_document(rec, args.scene, scene, tree, maps.labels, strategy=args.strategy)
     doc["maps_seconds"] = time.perf_counter() - t0 - rec.seconds
     atomic_write_json(out, doc)

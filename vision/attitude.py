@@ -57,9 +57,26 @@ def attitude_from_region(mean_normal, axis, model_normal, model_axis):
     model_normal, model_axis : (3,) float
         The same two directions of the work model, object frame.
     """
-    observed = _frame(mean_normal, lift_axis(axis, mean_normal))
-    model = _frame(model_normal, model_axis)
-    return observed @ model.T
+    return attitudes_from_region(mean_normal, [axis], model_normal, model_axis)[0]
+
+
+def attitudes_from_region(mean_normal, axes, model_normal, model_axis):
+    """``(A, 3, 3) float64``: :func:`attitude_from_region` for each of the image ``axes``
+    ((A,) radians) at once."""
+    n = np.asarray(mean_normal, dtype=np.float64)
+    if abs(n[2]) < 1e-6:
+        raise InputError(f"normal: {n.tolist()!r}; expected a face not seen edge-on")
+    axes = np.asarray(axes, dtype=np.float64).reshape(-1)
+    a = np.stack([np.cos(axes), np.sin(axes), -(n[0] * np.cos(axes) + n[1] * np.sin(axes)) / n[2]], axis=1)
+    lifted = a / np.linalg.norm(a, axis=1, keepdims=True)  # lift_axis of each
+    p = n / np.linalg.norm(n)
+    s = lifted - (lifted @ p)[:, None] * p
+    ns = np.linalg.norm(s, axis=1)
+    if (ns < 1e-9).any():
+        raise InputError("directions: the axis lies along the normal; expected two independent directions")
+    s = s / ns[:, None]
+    observed = np.stack([np.broadcast_to(p, s.shape), s, np.cross(p, s)], axis=2)  # _frame of each
+    return observed @ _frame(model_normal, model_axis).T
 
 
 def half_turn(shape, model_shape):

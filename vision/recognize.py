@@ -57,6 +57,7 @@ from vision.features import region_description
 from vision.interpretation import (WorkRegion, attitude_scores, best_group, determine, interpretations, pixel_points,
                                    pose, region_view)
 from vision.verify import VERIFY_MODES, VERIFY_POINTS, DepthCheck, explained, refine, verify
+from vision.workers import Workers, processes
 
 log = logging.getLogger(__name__)
 
@@ -333,9 +334,10 @@ def _by_edges(model, classes, edges, view, trace):
     return best, True, trace
 
 
-def read_region(model, regions, label, brothers, *, check=None, mode="sweep"):
+def read_region(model, regions, label, brothers, *, workers=None, mode="sweep"):
     """:class:`Detection` or :class:`Rejection` of one target region of ``regions``
-    (:class:`SceneRegions`; module docstring)."""
+    (:class:`SceneRegions`; module docstring); ``workers``: a :class:`vision.workers.Workers`
+    holding the scene's :class:`vision.verify.DepthCheck` (None: no verification)."""
     maps, K = regions.maps, regions.K
     normals = maps.needles[0].normals
     region = regions.pixels(label)
@@ -368,13 +370,13 @@ def read_region(model, regions, label, brothers, *, check=None, mode="sweep"):
     trace.append({"step": "determination", "candidates": len(candidates), "way": way or "A1+A4+A3",
                   "chosen": k, "work_region": c.region.index, "rule": c.rule, **how})
     points = regions.points(label, limit=REGION_POINTS)
-    if mode == "none" or check is None:
+    if mode == "none" or workers is None:
         T, fit = refine(T, points, model.points, model.normals)
         trace.append({"step": "refinement", **fit})
         score = explained(T, points, model.points, model.normals) * (AMBIGUOUS_PENALTY if ambiguous else 1.0)
         return Detection(model.part.name, T, float(score), int(label), int(attitude), bool(ambiguous), trace,
                          (int(label),))
-    T, final, v, info = verify(model, check, view, region, T, attitude, mode=mode)
+    T, final, v, info = verify(model, workers, view, region, T, attitude, mode=mode)
     trace.append({"step": "verification", **info})
     explained_labels = np.unique(maps.labels.ravel()[v["agreeing_pixels"]])
     seen = [(int(b), regions.depth_pixels(b)) for b in explained_labels
@@ -450,14 +452,17 @@ def obstacles(detection, regions, candidates, diameter, *, sides=12):
     return out
 
 
-def recognize(maps, camera, tree, part, bin_spec, *, strategy="height", limit=None, verify_mode="sweep"):
+def recognize(maps, camera, tree, part, bin_spec, *, strategy="height", limit=None, verify_mode="sweep",
+              workers=None):
     """:class:`Recognition` of one scene's maps (camera 0) with ``tree`` (tree.tree_file.Tree)
     for ``part`` (scenes.part.Part); ``bin_spec`` (scenes.recipe.BinSpec) places the bin;
     ``limit`` caps the target regions tried (default: all); ``verify_mode`` (one of
     :data:`VERIFY_MODES`) what the verification chooses among (``none``: the tree's answer,
-    refined)."""
+    refined); ``workers``: the processes that verify (default: one per core,
+    :mod:`vision.workers`; the answers do not depend on it)."""
     if verify_mode not in VERIFY_MODES:
         raise InputError(f"verify: {verify_mode!r}; expected one of {', '.join(VERIFY_MODES)}")
+    workers = 1 if verify_mode == "none" else processes(workers)
     t0 = time.perf_counter()
     model = Model(tree, part)
     regions = SceneRegions(maps, camera)
@@ -469,17 +474,18 @@ def recognize(maps, camera, tree, part, bin_spec, *, strategy="height", limit=No
     order = targets(regions, candidates, strategy)
     if limit is not None:
         order = order[:int(limit)]
-    found, check, consumed = [], DepthCheck(model, maps, camera), {}
-    for label in order:
-        if label in consumed:
-            rejected.append(Rejection(label, f"explained by region {consumed[label]}'s detection (the same part)"))
-            continue
-        out = read_region(model, regions, label, brothers_of(regions, label, candidates, model.span),
-                          check=check, mode=verify_mode)
-        (found if isinstance(out, Detection) else rejected).append(out)
-        if isinstance(out, Detection) and out.score >= CONSUME_SCORE:
-            for b in out.regions[1:]:
-                consumed.setdefault(b, label)
+    found, consumed = [], {}
+    with Workers(DepthCheck(model, maps, camera), workers) as pool:
+        for label in order:
+            if label in consumed:
+                rejected.append(Rejection(label, f"explained by region {consumed[label]}'s detection (the same part)"))
+                continue
+            out = read_region(model, regions, label, brothers_of(regions, label, candidates, model.span),
+                              workers=pool, mode=verify_mode)
+            (found if isinstance(out, Detection) else rejected).append(out)
+            if isinstance(out, Detection) and out.score >= CONSUME_SCORE:
+                for b in out.regions[1:]:
+                    consumed.setdefault(b, label)
     kept, merged = suppress(found, model.span, np.asarray(part.mesh.vertices), model.symmetries)
     rejected += [Rejection(d.region, f"the same part as region {better.region}'s detection, which scored higher "
                                      f"({better.score:.2f} against {d.score:.2f})", d.trace) for d, better in merged]

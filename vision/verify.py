@@ -18,8 +18,8 @@ from scipy.spatial import cKDTree
 
 from scenes.errors import InputError
 from scenes.transforms import axis_angle_matrix, invert_transform, make_transform, rotation_angle
-from vision.attitude import attitude_from_region
-from vision.interpretation import Interpretation, inertia_distance, interpretations, pose
+from vision.attitude import attitudes_from_region
+from vision.interpretation import inertia_distance, interpretations, pose
 
 INLIER_M = 0.002  # a region point within this of the fitted surface is explained
 ICP_ITERATIONS = 12
@@ -46,7 +46,8 @@ VERIFY_INERTIA = 0.5  # in "all", attitudes whose nearest work region is this cl
 EDGE_NEAR_PX = 2.0  # a predicted edge pixel this close to an observed edge pixel is on it
 EDGE_CREASE_DEG = 30.0  # predicted neighbours whose normals differ by more make a predicted crease
 EDGE_STEP_M = 0.004  # ... or whose depths differ by more
-EDGE_REACH_PX = 24  # the edge shift's reach each way, pixels
+EDGE_REACH_PX = 32  # the edge shift's reach each way, pixels
+FIT_EDGE_REACH_PX = 8  # ... after a fit
 
 
 def _damped_step(A, b, T):
@@ -156,8 +157,18 @@ class DepthCheck:
         have = np.isfinite(blocks).sum(axis=(1, 3))
         total = np.where(np.isfinite(blocks), blocks, 0.0).sum(axis=(1, 3))
         self.depth_half = np.where(have > 0, total / np.maximum(have, 1), np.nan)  # each block's mean depth
+        nb = np.where(self.solved[:, None], self.normals, 0.0).reshape(self.shape + (3,))[:2 * h2, :2 * w2]
+        nb = nb.reshape(h2, 2, w2, 2, 3).sum(axis=(1, 3)).reshape(-1, 3)
+        length = np.linalg.norm(nb, axis=1)
+        self.solved_half = length > 1e-9  # a block with a solved needle: its mean direction
+        self.normals_half = nb / np.maximum(length, 1e-9)[:, None]
         self.points, self.point_normals = model.dense_points, model.dense_normals
         self.offsets = np.einsum("ij,ij->i", self.points, self.point_normals)  # n . p, object frame
+        # per sampling step (1: every sample, 4: the coarse quarter): samples and normals side by side,
+        # their normals and n . p, contiguous
+        self._samples = {step: (np.ascontiguousarray(np.hstack([self.points, self.point_normals])[::step]),
+                                np.ascontiguousarray(self.point_normals[::step]), self.offsets[::step].copy())
+                         for step in (1, 4)}
         self.near_edge = None
         edges = getattr(getattr(maps, "edges", None), "edges", None)
         if edges is not None:  # 1 where an observed edge is within EDGE_NEAR_PX
@@ -168,16 +179,17 @@ class DepthCheck:
             h2, w2 = self.shape_half
             self.near_edge = near[:2 * h2, :2 * w2].reshape(h2, 2, w2, 2).any(axis=(1, 3)).astype(np.float32)
 
-    def predicted_edges(self, T):
+    def predicted_edges(self, T, *, prediction=None):
         """``(top, left, image, depth)``: the predicted edges at pose ``T`` on the halved image
         (:attr:`shape_half`), a (h, w) float32 image of 0 and 1 placed at row ``top``, column
         ``left``: the predicted silhouette's outline and the creases inside it (neighbouring
         pixels whose predicted normals differ by more than :data:`EDGE_CREASE_DEG` or depths by
         more than :data:`EDGE_STEP_M`), less those a nearer measured surface hides; and the
-        median predicted z of those edges, metres. None when the part is out of sight."""
+        median predicted z of those edges, metres. None when the part is out of sight.
+        ``prediction``: ``self.predict(T, coarse=True, half=True)`` when already made."""
         import cv2
 
-        pix, z, n = self.predict(T, coarse=True, half=True)
+        pix, z, n = self.predict(T, coarse=True, half=True) if prediction is None else prediction
         if len(pix) < 20:
             return None
         h, w = self.shape_half
@@ -227,17 +239,22 @@ class DepthCheck:
         :data:`EDGE_NEAR_PX`), and that share (the *edge support*: 1 without an edge map, 0 for
         a part out of sight): the position within the face that the depth cannot give (a face
         slides along itself). Of shifts that tie, the smallest is taken."""
+        moved, support, _ = self._shift(T, reach_px, None)
+        return moved, support
+
+    def _shift(self, T, reach_px, prediction):
+        """``(T, support, (dv, du))``: :meth:`edge_shift`, and the shift in halved pixels."""
         import cv2
 
         if self.near_edge is None:  # no edge map: the depth check decides alone
-            return T, 1.0
-        pred = self.predicted_edges(T)
+            return T, 1.0, (0, 0)
+        pred = self.predicted_edges(T, prediction=prediction)
         if pred is None:
-            return T, 0.0
+            return T, 0.0, (0, 0)
         top, left, tmpl, depth = pred
         total = float(tmpl.sum())
         if total < 10:
-            return T, 0.0
+            return T, 0.0, (0, 0)
         h, w = self.shape_half
         reach_px = int(reach_px) // 2  # halved pixels
         th, tw = tmpl.shape
@@ -246,7 +263,7 @@ class DepthCheck:
         a0, b0 = max(r0, 0), max(c0, 0)
         a1, b1 = min(r0 + window.shape[0], h), min(c0 + window.shape[1], w)
         if a1 <= a0 or b1 <= b0:
-            return T, 0.0
+            return T, 0.0, (0, 0)
         window[a0 - r0:a1 - r0, b0 - c0:b1 - c0] = self.near_edge[a0:a1, b0:b1]
         hits = cv2.matchTemplate(window, tmpl, cv2.TM_CCORR)  # (2 reach + 1)^2: edges landing near edges
         # of the shifts within half an edge pixel of the best, the smallest (the tolerance and the
@@ -257,27 +274,68 @@ class DepthCheck:
         moved = np.array(T, dtype=np.float64)
         moved[0, 3] += du * depth / self.K_half[0, 0]  # the edges lie at their own depth, not the origin's
         moved[1, 3] += dv * depth / self.K_half[1, 1]
-        return moved, float(hits[rows[k], cols[k]]) / total
+        return moved, float(hits[rows[k], cols[k]]) / total, (dv, du)
+
+    def half_pixels(self, region):
+        """The halved image's pixels (flat, sorted) that the full image's ``region`` (flat pixel
+        indices) falls in."""
+        v, u = np.divmod(np.asarray(region, dtype=np.int64), self.shape[1])
+        h2, w2 = self.shape_half
+        inside = (v < 2 * h2) & (u < 2 * w2)
+        return np.unique((v[inside] // 2) * w2 + u[inside] // 2)
+
+    def placed(self, T, region_half):
+        """``(T, support, score)``: the first stage of :func:`verify` from one prediction on the
+        halved image: ``T`` moved by its edge shift, the edge support (:meth:`edge_shift`), and
+        the coarse depth score of the moved pose (:meth:`score`'s, on the halved depth and
+        needle maps, against the target region's halved pixels ``region_half``,
+        :meth:`half_pixels`). Moving the part parallel to the image plane leaves its predicted
+        depths and normals as they were and moves its pixels by the shift."""
+        prediction = self.predict(T, coarse=True, half=True)
+        moved, support, (dv, du) = self._shift(T, EDGE_REACH_PX, prediction)
+        if support <= 0.0:
+            return moved, support, 0.0
+        pix, z, n = prediction
+        h, w = self.shape_half
+        v, u = np.divmod(pix, w)
+        v, u = v + dv, u + du
+        inside = (v >= 0) & (v < h) & (u >= 0) & (u < w)
+        pix, z, n = v[inside] * w + u[inside], z[inside], n[inside]
+        zm = self.depth_half.ravel()[pix]
+        have = np.isfinite(zm)
+        pix, z, n, zm = pix[have], z[have], n[have], zm[have]
+        close = np.abs(zm - z) <= COARSE * VERIFY_DEPTH_M
+        normal_ok = ~self.solved_half[pix] | ((self.normals_half[pix] * n).sum(axis=1) >=
+                                              np.cos(np.radians(COARSE * VERIFY_NORMAL_DEG)))
+        agree = close & normal_ok
+        contra = int(((zm > z + COARSE * VERIFY_BEHIND_M) | (close & ~normal_ok)).sum())
+        hit = np.zeros(len(self.solved_half), dtype=bool)
+        hit[pix[agree]] = True
+        covered = float(hit[region_half].mean()) if len(region_half) else 0.0
+        base = (int(agree.sum()) - VERIFY_CONTRADICTION * contra) / max(len(prediction[0]), 1)
+        return moved, support, float(max(base, 0.0) * covered)
 
     def predict(self, T, *, coarse=False, half=False):
         """``(pixels, z, normals)``: the predicted depth map at pose ``T`` (flat pixel indices);
         ``half``: on the image halved in each direction (:attr:`K_half`, :attr:`shape_half`)."""
-        step = 4 if coarse else 1
+        pn, normals, offsets = self._samples[4 if coarse else 1]
         R, t = T[:3, :3], T[:3, 3]
-        # a sample faces the camera (at the origin) when (R n) . (R p + t) = n . p + n . R^T t < 0
-        facing = np.flatnonzero(self.offsets[::step] + self.point_normals[::step] @ (R.T @ t) < 0) * step
-        q = self.points[facing] @ R.T + t
-        n = self.point_normals[facing] @ R.T
-        keep = q[:, 2] > 1e-3
-        q, n = q[keep], n[keep]
         K, (h, w) = (self.K_half, self.shape_half) if half else (self.K, self.shape)
-        uv = q @ K.T
-        u = np.rint(uv[:, 0] / uv[:, 2]).astype(np.int64)
-        v = np.rint(uv[:, 1] / uv[:, 2]).astype(np.int64)
-        inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
-        pix, z, n = v[inside] * w + u[inside], q[inside, 2], n[inside]
+        # a sample faces the camera (at the origin) when (R n) . (R p + t) = n . p + n . R^T t < 0
+        facing = pn[offsets + normals @ (R.T @ t) < 0]
+        M = np.zeros((6, 6))
+        M[:3, :3], M[3:, 3:] = (K @ R).T, R.T
+        out = facing @ M  # K R p and R n in one product, then K (R p + t): its third column is z
+        out[:, :3] += K @ t
+        z = out[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = np.rint(out[:, 0] / z)
+            v = np.rint(out[:, 1] / z)
+        inside = (z > 1e-3) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        out = out[inside]
+        pix, z = v[inside].astype(np.int64) * w + u[inside].astype(np.int64), out[:, 2]
         if not len(pix):
-            return pix, z, n
+            return pix, z, out[:, 3:]
         lo = int(pix.min())
         nearest = np.full(int(pix.max()) - lo + 1, np.inf)
         np.minimum.at(nearest, pix - lo, z)  # the z-buffer
@@ -285,7 +343,8 @@ class DepthCheck:
         which = np.full(len(nearest), -1)
         which[pix[won] - lo] = won  # one sample per pixel (the last of exact ties), in pixel order
         which = which[which >= 0]
-        return pix[which], z[which], n[which]
+        out = out[which]
+        return pix[which], out[:, 2], out[:, 3:]
 
     def score(self, T, region, *, coarse=False):
         """``dict``: the verification of pose ``T`` for the target ``region`` (flat pixel indices,
@@ -312,6 +371,33 @@ class DepthCheck:
         return {"score": float(max(base, 0.0) * covered), "agree": int(agree.sum()), "contradict": int(contra.sum()),
                 "predicted": predicted, "region_covered": covered, "agreeing_pixels": pix[agree]}
 
+
+    def checked(self, T, region, *, coarse=False):
+        """:meth:`score`'s ``dict`` with the edge support where ``T`` lies
+        (:meth:`edge_shift` with no reach) as ``edge_support``, :meth:`score`'s own as
+        ``depth_score``, and their product as ``score``."""
+        support = self.edge_shift(T, reach_px=0)[1]
+        v = self.score(T, region, coarse=coarse)
+        v["edge_support"], v["depth_score"] = support, v["score"]
+        v["score"] = v["score"] * support
+        return v
+
+    def fit_and_check(self, T, region, *, coarse=True, anchor=None, also=()):
+        """``(T, check)``: ``T`` fitted (:meth:`fit`), then moved by its edge shift within
+        :data:`FIT_EDGE_REACH_PX` (:meth:`edge_shift`: a stereo depth biased on one face slides
+        the fit across the image by millimetres, and the edges put it back), and
+        :meth:`checked` there; or, when one of the poses ``also`` checks better, that one (a fit
+        can pull a right pose off by the stereo's bias)."""
+        fitted = self.fit(T, coarse=coarse, anchor=anchor)
+        fitted, support = self.edge_shift(fitted, reach_px=FIT_EDGE_REACH_PX)
+        v = self.score(fitted, region, coarse=coarse)
+        v["edge_support"], v["depth_score"] = support, v["score"]
+        v["score"] = v["score"] * support
+        for other in also:
+            w = self.checked(other, region, coarse=coarse)
+            if w["score"] > v["score"]:
+                fitted, v = np.asarray(other, dtype=np.float64), w
+        return fitted, v
 
     def fit(self, T, *, iterations=FIT_ITERATIONS, coarse=True, anchor=None):
         """``T`` moved onto the measured depth map: a point-to-plane ICP whose pairs are the
@@ -394,48 +480,43 @@ def hypotheses(model, view, first, attitude, mode):
         for c in interpretations(view, model.regions[a]):
             hyps.append((pose(c, view), a, c.rule))
     if mode == "sweep":  # every work region of every attitude, turned about the observed normal
+        angles = np.radians(np.arange(0.0, 360.0, SWEEP_DEG))
         for a in attitudes:
             for r in model.regions[a]:
-                for angle in np.radians(np.arange(0.0, 360.0, SWEEP_DEG)):
-                    try:
-                        R = attitude_from_region(view.mean_normal, angle, r.normal, r.axis)
-                    except InputError:
-                        break
-                    hyps.append((pose(Interpretation(r, R, angle, "sweep"), view), a, "sweep"))
+                try:
+                    Rs = attitudes_from_region(view.mean_normal, angles, r.normal, r.axis)
+                except InputError:
+                    continue
+                for R in Rs:  # pose(): the work region's centre on the target's
+                    T = np.eye(4)
+                    T[:3, :3], T[:3, 3] = R, view.centre - R @ r.centre
+                    hyps.append((T, a, "sweep"))
     keep = _distinct_poses([h[0] for h in hyps])
     return [hyps[k] for k in keep], attitudes
 
 
-def verify(model, check, view, region, first, attitude, *, mode="sweep"):
+def verify(model, workers, view, region, first, attitude, *, mode="sweep"):
     """``(T, attitude, check, info)``: the pose the maps support best among the
-    :func:`hypotheses`, in three stages, each scored by the depth check times the edge support:
+    :func:`hypotheses`, in three stages, each scored by the depth check times the edge support
+    (``workers``: a :class:`vision.workers.Workers` holding the scene's :class:`DepthCheck`):
     every hypothesis is moved by its edge shift (:meth:`DepthCheck.edge_shift`) and checked
-    coarsely; the best :data:`VERIFY_FITTED` are fitted coarsely (:meth:`DepthCheck.fit`) and
-    checked coarsely again; the best :data:`VERIFY_REFINED` of those are fitted finely, held to
-    :data:`FIT_MAX_SHIFT_M` / :data:`FIT_MAX_TURN_DEG` of the hypothesis, and checked
-    (:meth:`DepthCheck.score`)."""
+    coarsely (:meth:`DepthCheck.placed`); the best :data:`VERIFY_FITTED` are fitted coarsely
+    (:meth:`DepthCheck.fit`) and checked coarsely again; the best :data:`VERIFY_REFINED` of those
+    are fitted finely, held to :data:`FIT_MAX_SHIFT_M` / :data:`FIT_MAX_TURN_DEG` of the
+    hypothesis, and checked (:meth:`DepthCheck.checked`)."""
     hyps, attitudes = hypotheses(model, view, first, attitude, mode)
-
-    def checked(T, coarse, support=None):
-        if support is None:
-            support = check.edge_shift(T, reach_px=0)[1]
-        v = check.score(T, region, coarse=coarse)
-        v["edge_support"], v["depth_score"] = support, v["score"]
-        v["score"] = v["score"] * support
-        return v
-
-    placed = [check.edge_shift(T) for T, _, _ in hyps]
-    first_stage = sorted(((checked(T, True, sup)["score"], k) for k, (T, sup) in enumerate(placed)),
-                         key=lambda x: (-x[0], x[1]))
-    fitted = {k: check.fit(placed[k][0]) for _, k in first_stage[:VERIFY_FITTED]}
-    second = sorted(((checked(T, True)["score"], k) for k, T in fitted.items()), key=lambda x: (-x[0], x[1]))
+    region_half = workers.check.half_pixels(region)
+    placed = workers.placed([T for T, _, _ in hyps], region_half)
+    first_stage = sorted(((depth * sup, k) for k, (_, sup, depth) in enumerate(placed)), key=lambda x: (-x[0], x[1]))
+    chosen = [k for _, k in first_stage[:VERIFY_FITTED]]
+    fitted = dict(zip(chosen, workers.fitted((placed[k][0], region, True, None, ()) for k in chosen)))
+    second = sorted(((v["score"], k) for k, (_, v) in fitted.items()), key=lambda x: (-x[0], x[1]))
+    refined = [k for _, k in second[:VERIFY_REFINED]]
     best = None
-    for _, k in second[:VERIFY_REFINED]:
-        _, a, rule = hyps[k]
-        T = check.fit(fitted[k], coarse=False, anchor=placed[k][0])
-        v = checked(T, False)
+    jobs = ((fitted[k][0], region, False, placed[k][0], (placed[k][0], fitted[k][0])) for k in refined)
+    for k, (T, v) in zip(refined, workers.fitted(jobs)):
         if best is None or v["score"] > best[0]["score"]:
-            best = (v, T, a, k, rule)
+            best = (v, T, hyps[k][1], k, hyps[k][2])
     v, T, a, k, rule = best
     info = {"mode": mode, "hypotheses": len(hyps), "attitudes": [f"S{x + 1}" for x in attitudes],
             "tree_first_score": next(s for s, j in first_stage if j == 0), "chosen_hypothesis": k,

@@ -7,7 +7,8 @@ import pytest
 
 from scenes.errors import InputError
 from scenes.transforms import axis_angle_matrix
-from vision.attitude import attitude_from_region, lift_axis, rotation_angle_deg, shape_rotation
+from vision.attitude import (attitude_from_region, attitudes_from_region, lift_axis, rotation_angle_deg,
+                             shape_rotation)
 from vision.features import axis_skew, image_angle, plane_angle
 
 
@@ -23,6 +24,22 @@ def test_the_two_vector_fit_recovers_a_known_attitude():
     assert np.allclose(lift_axis(axis, n_cam), a_cam, atol=1e-9)
     R = attitude_from_region(n_cam, axis, n_obj, a_obj)
     assert rotation_angle_deg(R, R_true) < 1e-6
+
+
+def test_the_attitudes_for_many_image_axes_at_once_turn_the_model_onto_each():
+    n_cam = np.array([0.2, -0.3, -0.9]) / np.linalg.norm([0.2, -0.3, -0.9])
+    n_obj, a_obj = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    axes = np.radians(np.arange(0.0, 360.0, 15.0))
+    Rs = attitudes_from_region(n_cam, axes, n_obj, a_obj)
+    assert Rs.shape == (24, 3, 3)
+    for axis, R in zip(axes, Rs):
+        assert np.allclose(R @ R.T, np.eye(3), atol=1e-12) and np.linalg.det(R) == pytest.approx(1.0)
+        assert np.allclose(R @ n_obj, n_cam, atol=1e-12)  # the model's normal onto the observed one
+        assert np.allclose(R @ a_obj, lift_axis(axis, n_cam), atol=1e-12)  # its axis onto the image's
+    with pytest.raises(InputError, match="edge-on"):
+        attitudes_from_region([1.0, 0.0, 0.0], axes, n_obj, a_obj)
+    with pytest.raises(InputError, match="axis lies along the normal"):
+        attitudes_from_region(n_cam, axes, n_obj, n_obj)
 
 
 def test_the_face_shape_rotation_is_the_circular_shift_between_the_curves():

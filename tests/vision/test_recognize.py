@@ -128,6 +128,14 @@ def test_the_ground_truth_scores_perfectly_and_the_estimate_nearly(recognised, s
     assert perfect["detections"][0]["translation_error_mm"] < 1e-6
 
 
+def test_the_poses_do_not_depend_on_the_number_of_workers(recognised, tree, part):
+    scene, maps, rec = recognised
+    one = recognize(maps, scene.cameras[0], tree, part, scene.recipe.bin, workers=1)
+    assert len(one.detections) == len(rec.detections) > 0
+    for a, b in zip(one.detections, rec.detections):
+        assert np.array_equal(a.T_cam_obj, b.T_cam_obj) and a.score == b.score and a.region == b.region
+
+
 def test_bad_inputs_raise_the_documented_errors(recognised, tree, scene_dir, tmp_path):
     scene, maps, _ = recognised
     with pytest.raises(InputError, match="compiled for part 'holed_block'"):
@@ -136,6 +144,8 @@ def test_bad_inputs_raise_the_documented_errors(recognised, tree, scene_dir, tmp
         recognize(maps, scene.cameras[0], tree, load_part("holed_block"), scene.recipe.bin, verify_mode="fancy")
     with pytest.raises(InputError, match="strategy: 'random'"):
         recognize(maps, scene.cameras[0], tree, load_part("holed_block"), scene.recipe.bin, strategy="random")
+    with pytest.raises(InputError, match="workers: 0; expected a whole number"):
+        recognize(maps, scene.cameras[0], tree, load_part("holed_block"), scene.recipe.bin, workers=0)
     bad = tmp_path / "poses.json"
     bad.write_text("{not json")
     with pytest.raises(InputError, match="cannot be read as JSON"):

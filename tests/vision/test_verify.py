@@ -1,5 +1,7 @@
 """The verification's pieces with known answers: the predicted depth map and edges of a box,
-the edge shift that puts a slid box back, and the near-repeat filter of the hypotheses."""
+the edge shift that puts a slid box back, the first stage's check from one prediction, the fit
+followed by the edge shift, the same answers from one worker and from two, and the
+near-repeat filter of the hypotheses."""
 
 from types import SimpleNamespace
 
@@ -11,11 +13,21 @@ import trimesh
 from scenes.part import surface_samples
 from scenes.transforms import axis_angle_matrix, make_transform
 from sim.rig import intrinsics
+from scenes.errors import InputError
 from vision.verify import DepthCheck, _distinct_poses
+from vision.workers import Workers
 
 W, H = 320, 240
 K = intrinsics(W, H, 40.0)
 BOX = (0.040, 0.030, 0.020)
+
+
+def _seen(T, box=BOX):
+    """The depth map of the box at ``T`` alone (its predicted one, every sample) and its outline."""
+    pix, z, _ = _check(box=box).predict(T)
+    depth = np.full(H * W, np.nan)
+    depth[pix] = z
+    return depth.reshape(H, W), _outline(T, box)
 
 
 def _check(edges=None, depth=None, box=BOX):
@@ -120,3 +132,60 @@ def test_near_repeats_of_a_pose_are_left_out():
     c = make_transform(axis_angle_matrix(np.array([0.0, 1.0, 0.0]), np.radians(5.0)), [0.0, 0.0, 0.4])
     d = make_transform(np.eye(3), [0.0, 0.005, 0.4])
     assert _distinct_poses([a, b, c, d, a]) == [0, 2, 3]
+
+
+def test_the_first_stage_puts_a_slid_box_back_and_checks_it_from_one_prediction():
+    truth = _box_pose()
+    depth, edges = _seen(truth)
+    check = _check(edges=edges, depth=depth)
+    region = np.flatnonzero(np.isfinite(depth.ravel()))
+    region_half = check.half_pixels(region)
+    v, u = np.divmod(region, W)
+    assert np.array_equal(region_half, np.unique((v // 2) * (W // 2) + u // 2))
+    slid = _box_pose(0.012, -0.008)  # 13 and 9 pixels: within the first stage's reach
+    moved, support, score = check.placed(slid, region_half)
+    halved = 0.4 / (K[0, 0] / 2)  # the shift is found in whole halved pixels (1.8 mm at 0.4 m)
+    assert np.all(np.abs(moved[:2, 3] - truth[:2, 3]) <= halved) and support > 0.9
+    at_truth = check.placed(truth, region_half)
+    assert score == pytest.approx(at_truth[2], abs=0.1) and score > 0.8  # nearly every pixel agrees
+    assert check.placed(_box_pose(0.012, -0.008, turn=1.2), region_half)[2] < 0.8 * score  # a wrong turn
+
+
+def test_a_fit_pulled_sideways_is_put_back_by_the_edges():
+    truth = _box_pose()
+    depth, edges = _seen(truth)
+    check = _check(edges=edges, depth=depth + 0.002)  # the stereo 2 mm behind the part
+    region = np.flatnonzero(np.isfinite(depth.ravel()))
+    start = _box_pose(0.004, 0.003)  # 4 and 3 mm off: the depth alone cannot see a face slide
+    start[2, 3] += 0.003
+    fitted, v = check.fit_and_check(start, region, coarse=False)
+    half = 0.5 * 0.4 / (K[0, 0] / 2)
+    assert np.all(np.abs(fitted[:2, 3] - truth[:2, 3]) <= half + 1e-4)
+    assert fitted[2, 3] == pytest.approx(truth[2, 3] + 0.002, abs=5e-4)  # onto the measured depth
+    assert v["score"] == pytest.approx(v["depth_score"] * v["edge_support"]) and v["edge_support"] > 0.9
+    # a pose given as ``also`` that checks better is taken: from 30 mm off neither the fit nor
+    # the edges' 8 pixels reach it
+    far = _box_pose(0.030, 0.0)
+    got, w = check.fit_and_check(far, region, coarse=False, also=(truth,))
+    assert np.array_equal(got, truth) and w["score"] > 0.5
+
+
+def test_one_worker_and_two_give_the_same_answers():
+    truth = _box_pose()
+    depth, edges = _seen(truth)
+    check = _check(edges=edges, depth=depth)
+    region = np.flatnonzero(np.isfinite(depth.ravel()))
+    region_half = check.half_pixels(region)
+    poses = [_box_pose(dx, dy, turn) for dx in (-0.01, 0.0, 0.01) for dy in (-0.005, 0.005) for turn in (0.2, 0.3)]
+    jobs = [(T, region, coarse, None, ()) for T in poses[:4] for coarse in (True, False)]
+    with Workers(check, 1) as one, Workers(check, 2) as two:
+        assert two.pool is not None  # forked, where the platform forks
+        for a, b in zip(one.placed(poses, region_half), two.placed(poses, region_half)):
+            assert np.array_equal(a[0], b[0]) and a[1:] == b[1:]
+        for (Ta, va), (Tb, vb) in zip(one.fitted(jobs), two.fitted(jobs)):
+            assert np.array_equal(Ta, Tb) and va["score"] == vb["score"]
+        two.close()
+        two.close()  # again: nothing
+    for bad in (0, -1, 1.5, "two", True):
+        with pytest.raises(InputError, match="workers"):
+            Workers(check, bad)

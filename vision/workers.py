@@ -1,0 +1,103 @@
+"""The verification's per-hypothesis work (:func:`vision.verify.verify`) spread over the
+machine's cores.
+
+:class:`Workers` forks a pool once per scene, after the scene's
+:class:`vision.verify.DepthCheck` is built, so that each worker holds the check (its maps and
+CAD samples) without copying it; each call then sends only poses and pixel indices. Every
+hypothesis is worked on alone by the same code, so the answers do not depend on the number of
+workers (one worker, or a platform without ``fork``, runs the same functions in this process).
+"""
+
+import multiprocessing
+import numbers
+import os
+
+from scenes.errors import InputError
+
+_CHECK = None  # the DepthCheck the forked workers inherited (set in the parent just before the fork)
+
+
+def cores():
+    """``int``: the cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def processes(workers):
+    """``int``: the number of worker processes ``workers`` asks for (None: :func:`cores`),
+    checked."""
+    if workers is None:
+        return cores()
+    if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
+        raise InputError(f"workers: {workers!r}; expected a whole number of processes, at least 1")
+    return int(workers)
+
+
+def _fit_and_check(check, job):
+    T, region, coarse, anchor, also = job
+    return check.fit_and_check(T, region, coarse=coarse, anchor=anchor, also=also)
+
+
+def _placed(job):
+    Ts, region_half = job
+    return [_CHECK.placed(T, region_half) for T in Ts]
+
+
+def _fitted(job):
+    return _fit_and_check(_CHECK, job)
+
+
+class Workers:
+    """``workers`` processes (default: :func:`cores`) that verify hypotheses against ``check``
+    (a :class:`vision.verify.DepthCheck`); a context manager (the pool is closed on exit)."""
+
+    def __init__(self, check, workers=None):
+        global _CHECK
+        self.check = check
+        self.count = processes(workers)
+        self.pool = None
+        if self.count > 1 and "fork" in multiprocessing.get_all_start_methods():
+            import cv2
+
+            # OpenCV's thread pool does not survive a fork (a worker that touches it hangs): stop it
+            # for the fork, so that the workers run OpenCV on their own thread, then give it back
+            threads = cv2.getNumThreads()
+            cv2.setNumThreads(1)
+            _CHECK = check
+            try:
+                self.pool = multiprocessing.get_context("fork").Pool(self.count)
+            finally:
+                _CHECK = None
+                cv2.setNumThreads(threads)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self):
+        """Stop the workers (again: nothing)."""
+        if self.pool is not None:
+            self.pool.terminate()
+            self.pool.join()
+            self.pool = None
+
+    def placed(self, poses, region_half):
+        """``[check.placed(T, region_half) for T in poses]``, over the workers in blocks."""
+        poses = list(poses)
+        if self.pool is None or len(poses) < 2 * self.count:
+            return [self.check.placed(T, region_half) for T in poses]
+        size = -(-len(poses) // (2 * self.count))
+        blocks = [(poses[k:k + size], region_half) for k in range(0, len(poses), size)]
+        return [r for block in self.pool.map(_placed, blocks) for r in block]
+
+    def fitted(self, jobs):
+        """``[check.fit_and_check(T, region, coarse=, anchor=, also=) for (T, region, coarse,
+        anchor, also) in jobs]``, one job per worker call."""
+        jobs = list(jobs)
+        if self.pool is None or len(jobs) < 2:
+            return [_fit_and_check(self.check, j) for j in jobs]
+        return self.pool.map(_fitted, jobs, chunksize=1)
