@@ -25,7 +25,7 @@ import numpy as np
 
 from scenes.errors import InputError
 from scenes.transforms import axis_angle_matrix
-from vision.attitude import attitude_from_region, candidate_axes
+from vision.attitude import attitudes_from_region, candidate_axes
 from vision.edge_distribution import (DECISIVE, DISTINCT_DEG, MIN_EDGES, EdgeModels, choose_by_edges, decide,
                                      distinct)
 from vision.features import (axis_skew, canonical_axis, face_inertia, face_shape, mask_moments, mean_normal,
@@ -293,15 +293,15 @@ def interpretations(observed, regions, *, count=A4_CANDIDATES, slack=REGION_SLAC
         r = regions[k]
         try:
             axes = candidate_axes(observed, r, r.plane_angle, count=count)
-            for axis in axes:
-                for a in (axis, axis + np.pi):
-                    out.append(Interpretation(r, attitude_from_region(observed.mean_normal, a, r.normal, r.axis), a))
+            both = [a for axis in axes for a in (axis, axis + np.pi)]  # each axis and its other end
+            for a, R in zip(both, attitudes_from_region(observed.mean_normal, both, r.normal, r.axis)):
+                out.append(Interpretation(r, R, a))
             if turns and r.curved:
                 for turn in A7_TURNS_DEG:
                     Q = axis_angle_matrix(r.turn_axis, np.radians(turn))
-                    for a in (axes[0], axes[0] + np.pi):
-                        out.append(Interpretation(r, attitude_from_region(observed.mean_normal, a, Q @ r.normal,
-                                                                          Q @ r.axis), a, "A7"))
+                    for a, R in zip(both[:2], attitudes_from_region(observed.mean_normal, both[:2], Q @ r.normal,
+                                                                    Q @ r.axis)):
+                        out.append(Interpretation(r, R, a, "A7"))
         except InputError:
             continue
     return out

@@ -31,8 +31,8 @@ VERIFY_DEPTH_M = 0.006  # predicted and measured depth agree within this (stereo
 VERIFY_BEHIND_M = 0.012  # the measured surface this far behind the predicted one contradicts it
 VERIFY_NORMAL_DEG = 25.0  # ... and, where the needle map has a normal, the normals within this
 VERIFY_CONTRADICTION = 2.0  # a contradicting pixel weighs this many agreeing ones
-VERIFY_FITTED = 12  # the hypotheses best checked after their edge shift that are fitted coarsely
-VERIFY_REFINED = 6  # ... and the best of those fitted finely, then checked again
+VERIFY_FITTED = 8  # the hypotheses best checked after their edge shift that are fitted coarsely
+VERIFY_REFINED = 4  # ... and the best of those fitted finely, then checked again
 VERIFY_MODES = ("none", "attitude", "all", "sweep")
 SWEEP_DEG = 15.0  # the sweep's turns about the observed normal
 COARSE = 1.5  # the coarse check's tolerances, times the fine ones
@@ -451,10 +451,18 @@ def _skew(v):
     return S
 
 
-def _distinct_poses(poses, *, degrees=3.0, metres=0.003):
-    """Indices of ``poses`` ((4, 4) each) with near repeats (within the turn and shift) left out."""
+def _distinct_poses(poses, *, symmetries=None, degrees=3.0, metres=0.003):
+    """Indices of ``poses`` ((4, 4) each) with near repeats (within the turn and shift) left out;
+    ``symmetries`` ((K, 3, 3), the part's rotations about its origin): a pose turned by one of
+    them puts the same surface in the same place, and repeats too."""
     P = np.asarray(poses, dtype=np.float64).reshape(-1, 4, 4)
-    cos = (np.einsum("aij,bij->ab", P[:, :3, :3], P[:, :3, :3]) - 1) / 2  # cos of the turn between each two
+    R = P[:, :3, :3]
+    group = [np.eye(3)] if symmetries is None else np.asarray(symmetries, dtype=np.float64).reshape(-1, 3, 3)
+    # the cos of the least turn between each two, over the symmetries: trace(R_b^T R_a S) = 1 + 2 cos
+    cos = np.full((len(P), len(P)), -1.0)
+    flat = R.reshape(-1, 9).T
+    for S in group:
+        np.maximum(cos, ((R @ S).reshape(-1, 9) @ flat - 1) / 2, out=cos)
     t = P[:, :3, 3]
     sq = (t * t).sum(axis=1)
     near = (cos >= np.cos(np.radians(degrees)) - 1e-12) & (sq[:, None] + sq[None] - 2 * t @ t.T <= metres**2 + 1e-12)
@@ -491,7 +499,10 @@ def hypotheses(model, view, first, attitude, mode):
                     T = np.eye(4)
                     T[:3, :3], T[:3, 3] = R, view.centre - R @ r.centre
                     hyps.append((T, a, "sweep"))
-    keep = _distinct_poses([h[0] for h in hyps])
+    # the part's symmetries, continuous ones every third of a sweep step (so that turns of the
+    # sweep about a symmetry axis meet them)
+    symmetries = model.part.symmetry.rotations(continuous_step_deg=SWEEP_DEG / 3)
+    keep = _distinct_poses([h[0] for h in hyps], symmetries=symmetries)
     return [hyps[k] for k in keep], attitudes
 
 

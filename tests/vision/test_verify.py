@@ -134,6 +134,22 @@ def test_near_repeats_of_a_pose_are_left_out():
     assert _distinct_poses([a, b, c, d, a]) == [0, 2, 3]
 
 
+def test_poses_a_symmetry_turns_into_each_other_are_repeats():
+    z = np.array([0.0, 0.0, 1.0])
+    half_turn = axis_angle_matrix(z, np.pi)[None]
+    turns = [make_transform(axis_angle_matrix(z, np.radians(a)), [0.0, 0.0, 0.4]) for a in range(0, 360, 15)]
+    # a half turn about z: the turns 180 deg apart are one (12 of 24 left)
+    assert _distinct_poses(turns, symmetries=np.concatenate([np.eye(3)[None], half_turn])) == list(range(12))
+    # about a continuous axis (every 5 deg): all are one; about x, none is another
+    axis = np.stack([axis_angle_matrix(z, np.radians(a)) for a in range(0, 360, 5)])
+    assert _distinct_poses(turns, symmetries=axis) == [0]
+    assert _distinct_poses(turns, symmetries=[np.eye(3), axis_angle_matrix(np.array([1.0, 0.0, 0.0]), np.pi)]) \
+        == list(range(24))
+    # the same turn elsewhere stays
+    moved = make_transform(turns[12][:3, :3], [0.01, 0.0, 0.4])
+    assert _distinct_poses([turns[0], moved], symmetries=np.concatenate([np.eye(3)[None], half_turn])) == [0, 1]
+
+
 def test_the_first_stage_puts_a_slid_box_back_and_checks_it_from_one_prediction():
     truth = _box_pose()
     depth, edges = _seen(truth)
