@@ -73,7 +73,8 @@ def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0, 
                 t0 = time.perf_counter()
                 maps = compute_maps(scene.images, scene.cameras, scene.lights, scene.recipe.bin)
                 t_maps = time.perf_counter() - t0
-                rec = recognize(maps, scene.cameras[0], tree, part, scene.recipe.bin, verify_mode=verify, workers=workers)
+                rec = recognize(maps, scene.cameras[0], tree, part, scene.recipe.bin, verify_mode=verify,
+                                workers=workers)
                 doc = poses_document(rec, folder, scene, tree, maps.labels, strategy="height")
                 s = score_scene(scene, doc, {name: part}, trees={name: tree})
                 row = s["parts"][name]["visible>=0.5"]
@@ -206,10 +207,11 @@ def main():
             bin_scenes[float(h)] = int(n)
         except ValueError:
             ap.error(f"--bin-scenes: {item!r}; expected HEIGHT=N, e.g. 0.15=3")
-    rows = run(args.parts, args.scenes, args.count, args.bins, args.verify, args.work, args.ppf_bins, args.ppf_scenes,
-               bin_scenes, args.workers)
     from vision.workers import processes
 
+    processes(args.workers)  # a bad count fails before any scene is rendered
+    rows = run(args.parts, args.scenes, args.count, args.bins, args.verify, args.work, args.ppf_bins, args.ppf_scenes,
+               bin_scenes, args.workers)
     res = {"machine": machine("mitsuba", "opencv-python-headless"),
            "settings": {"scenes": args.scenes, "bin_scenes": bin_scenes, "count": args.count, "bins": args.bins,
                         "verify": args.verify, "workers": processes(args.workers),

@@ -27,10 +27,12 @@ paper picks the top of the pile, or largest first):
    :func:`vision.verify.verify` slides each one along the image to where its predicted edges lie
    on the edge map (:meth:`vision.verify.DepthCheck.edge_shift`). It then fits the best of them
    to the maps (:meth:`vision.verify.DepthCheck.fit`: a point-to-plane ICP of the part's
-   predicted visible surface onto the stereo depth, pulled onto the needle map's normals). The
-   pose kept is the one the sensor supports best (:meth:`vision.verify.DepthCheck.score`, times
-   the edge support). With ``none``, the tree's answer is refined by an ICP on the region's
-   points alone (:func:`vision.verify.refine`).
+   predicted visible surface onto the stereo depth, pulled onto the needle map's normals), and
+   lets the edges put each fit back across the image. The pose kept is the one the sensor
+   supports best (:meth:`vision.verify.DepthCheck.score`, times the edge support). The
+   hypotheses are verified by one forked worker per core (:mod:`vision.workers`); the poses do
+   not depend on how many. With ``none``, the tree's answer is refined by an ICP on the
+   region's points alone (:func:`vision.verify.refine`).
 
 Each detection carries a confidence (the verification's score; with ``none``, the share of the
 region's points within ``INLIER_M`` of the fitted surface, halved for an ambiguous class), the
@@ -56,7 +58,7 @@ from scenes.part import surface_samples
 from vision.features import region_description
 from vision.interpretation import (WorkRegion, attitude_scores, best_group, determine, interpretations, pixel_points,
                                    pose, region_view)
-from vision.verify import VERIFY_MODES, VERIFY_POINTS, DepthCheck, explained, refine, verify
+from vision.verify import SWEEP_DEG, VERIFY_MODES, VERIFY_POINTS, DepthCheck, explained, refine, verify
 from vision.workers import Workers, processes
 
 log = logging.getLogger(__name__)
@@ -229,6 +231,9 @@ class Model:
         self.points, self.normals = surface_samples(part.mesh, MODEL_POINTS)
         self.dense_points, self.dense_normals = surface_samples(part.mesh, VERIFY_POINTS, seed=1)
         self.symmetries = part.symmetry.rotations()
+        # ... continuous ones every third of a sweep step, so that the sweep's turns about a
+        # symmetry axis meet them: hypotheses one of them turns into another are repeats
+        self.repeats = part.symmetry.rotations(continuous_step_deg=SWEEP_DEG / 3)
 
     def attitudes_of(self, classes):
         return [a for c in classes for a in self.members.get(c, [])]
@@ -462,7 +467,7 @@ def recognize(maps, camera, tree, part, bin_spec, *, strategy="height", limit=No
     :mod:`vision.workers`; the answers do not depend on it)."""
     if verify_mode not in VERIFY_MODES:
         raise InputError(f"verify: {verify_mode!r}; expected one of {', '.join(VERIFY_MODES)}")
-    workers = 1 if verify_mode == "none" else processes(workers)
+    workers = processes(workers)
     t0 = time.perf_counter()
     model = Model(tree, part)
     regions = SceneRegions(maps, camera)
@@ -475,7 +480,7 @@ def recognize(maps, camera, tree, part, bin_spec, *, strategy="height", limit=No
     if limit is not None:
         order = order[:int(limit)]
     found, consumed = [], {}
-    with Workers(DepthCheck(model, maps, camera), workers) as pool:
+    with Workers(DepthCheck(model, maps, camera), 1 if verify_mode == "none" else workers) as pool:
         for label in order:
             if label in consumed:
                 rejected.append(Rejection(label, f"explained by region {consumed[label]}'s detection (the same part)"))

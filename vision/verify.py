@@ -6,9 +6,11 @@ of :mod:`vision.recognize` (not in the paper).
   (:meth:`DepthCheck.fit`, a projective point-to-plane ICP pulled onto the measured normals);
   its predicted edges (:meth:`DepthCheck.predicted_edges`) and the image shift that lays them
   on the edge map (:meth:`DepthCheck.edge_shift`: the position along a face, which the depth
-  cannot give);
-- :func:`hypotheses` and :func:`verify`: the poses to choose among (the tree's answer first) and
-  the choice;
+  cannot give); the first stage's shift and check from one prediction
+  (:meth:`DepthCheck.placed`), and a fit followed by the edges (:meth:`DepthCheck.fit_and_check`);
+- :func:`hypotheses` and :func:`verify`: the poses to choose among (the tree's answer first,
+  repeats under the part's symmetries left out) and the choice, each hypothesis worked on by
+  :mod:`vision.workers`;
 - :func:`refine` and :func:`explained`: without verification, an ICP of the part's surface onto
   the target region's points, and the share of them it explains.
 """
@@ -290,7 +292,9 @@ class DepthCheck:
         the coarse depth score of the moved pose (:meth:`score`'s, on the halved depth and
         needle maps, against the target region's halved pixels ``region_half``,
         :meth:`half_pixels`). Moving the part parallel to the image plane leaves its predicted
-        depths and normals as they were and moves its pixels by the shift."""
+        depths and normals as they were and moves its pixels by the shift (exactly at the edges'
+        median depth, by the ratio of the depths elsewhere: nearly so for a part a few
+        centimetres deep at most of a metre)."""
         prediction = self.predict(T, coarse=True, half=True)
         moved, support, (dv, du) = self._shift(T, EDGE_REACH_PX, prediction)
         if support <= 0.0:
@@ -301,6 +305,7 @@ class DepthCheck:
         v, u = v + dv, u + du
         inside = (v >= 0) & (v < h) & (u >= 0) & (u < w)
         pix, z, n = v[inside] * w + u[inside], z[inside], n[inside]
+        predicted = len(pix)  # as a prediction at the moved pose counts them: inside the image
         zm = self.depth_half.ravel()[pix]
         have = np.isfinite(zm)
         pix, z, n, zm = pix[have], z[have], n[have], zm[have]
@@ -312,7 +317,7 @@ class DepthCheck:
         hit = np.zeros(len(self.solved_half), dtype=bool)
         hit[pix[agree]] = True
         covered = float(hit[region_half].mean()) if len(region_half) else 0.0
-        base = (int(agree.sum()) - VERIFY_CONTRADICTION * contra) / max(len(prediction[0]), 1)
+        base = (int(agree.sum()) - VERIFY_CONTRADICTION * contra) / max(predicted, 1)
         return moved, support, float(max(base, 0.0) * covered)
 
     def predict(self, T, *, coarse=False, half=False):
@@ -371,7 +376,6 @@ class DepthCheck:
         return {"score": float(max(base, 0.0) * covered), "agree": int(agree.sum()), "contradict": int(contra.sum()),
                 "predicted": predicted, "region_covered": covered, "agreeing_pixels": pix[agree]}
 
-
     def checked(self, T, region, *, coarse=False):
         """:meth:`score`'s ``dict`` with the edge support where ``T`` lies
         (:meth:`edge_shift` with no reach) as ``edge_support``, :meth:`score`'s own as
@@ -389,10 +393,8 @@ class DepthCheck:
         :meth:`checked` there; or, when one of the poses ``also`` checks better, that one (a fit
         can pull a right pose off by the stereo's bias)."""
         fitted = self.fit(T, coarse=coarse, anchor=anchor)
-        fitted, support = self.edge_shift(fitted, reach_px=FIT_EDGE_REACH_PX)
-        v = self.score(fitted, region, coarse=coarse)
-        v["edge_support"], v["depth_score"] = support, v["score"]
-        v["score"] = v["score"] * support
+        fitted = self.edge_shift(fitted, reach_px=FIT_EDGE_REACH_PX)[0]
+        v = self.checked(fitted, region, coarse=coarse)
         for other in also:
             w = self.checked(other, region, coarse=coarse)
             if w["score"] > v["score"]:
@@ -457,7 +459,9 @@ def _distinct_poses(poses, *, symmetries=None, degrees=3.0, metres=0.003):
     them puts the same surface in the same place, and repeats too."""
     P = np.asarray(poses, dtype=np.float64).reshape(-1, 4, 4)
     R = P[:, :3, :3]
-    group = [np.eye(3)] if symmetries is None else np.asarray(symmetries, dtype=np.float64).reshape(-1, 3, 3)
+    group = [np.eye(3)]  # exact repeats, whatever the symmetries hold
+    if symmetries is not None:
+        group += list(np.asarray(symmetries, dtype=np.float64).reshape(-1, 3, 3))
     # the cos of the least turn between each two, over the symmetries: trace(R_b^T R_a S) = 1 + 2 cos
     cos = np.full((len(P), len(P)), -1.0)
     flat = R.reshape(-1, 9).T
@@ -499,10 +503,7 @@ def hypotheses(model, view, first, attitude, mode):
                     T = np.eye(4)
                     T[:3, :3], T[:3, 3] = R, view.centre - R @ r.centre
                     hyps.append((T, a, "sweep"))
-    # the part's symmetries, continuous ones every third of a sweep step (so that turns of the
-    # sweep about a symmetry axis meet them)
-    symmetries = model.part.symmetry.rotations(continuous_step_deg=SWEEP_DEG / 3)
-    keep = _distinct_poses([h[0] for h in hyps], symmetries=symmetries)
+    keep = _distinct_poses([h[0] for h in hyps], symmetries=model.repeats)
     return [hyps[k] for k in keep], attitudes
 
 
@@ -511,10 +512,13 @@ def verify(model, workers, view, region, first, attitude, *, mode="sweep"):
     :func:`hypotheses`, in three stages, each scored by the depth check times the edge support
     (``workers``: a :class:`vision.workers.Workers` holding the scene's :class:`DepthCheck`):
     every hypothesis is moved by its edge shift (:meth:`DepthCheck.edge_shift`) and checked
-    coarsely (:meth:`DepthCheck.placed`); the best :data:`VERIFY_FITTED` are fitted coarsely
-    (:meth:`DepthCheck.fit`) and checked coarsely again; the best :data:`VERIFY_REFINED` of those
-    are fitted finely, held to :data:`FIT_MAX_SHIFT_M` / :data:`FIT_MAX_TURN_DEG` of the
-    hypothesis, and checked (:meth:`DepthCheck.checked`)."""
+    coarsely (:meth:`DepthCheck.placed`); the best :data:`VERIFY_FITTED` are fitted coarsely,
+    moved by their edges again and checked coarsely (:meth:`DepthCheck.fit_and_check`); the best
+    :data:`VERIFY_REFINED` of those are fitted finely (the fit held to :data:`FIT_MAX_SHIFT_M` /
+    :data:`FIT_MAX_TURN_DEG` of the shifted hypothesis, the edges' move after it to
+    :data:`FIT_EDGE_REACH_PX`) and checked, and so are the same hypothesis before the fits and
+    after the coarse fit: the best of the three is the hypothesis's answer.
+    ``info["tree_first_score"]``: the first stage's score of the tree's answer."""
     hyps, attitudes = hypotheses(model, view, first, attitude, mode)
     region_half = workers.check.half_pixels(region)
     placed = workers.placed([T for T, _, _ in hyps], region_half)

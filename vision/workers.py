@@ -9,12 +9,13 @@ workers (one worker, or a platform without ``fork``, runs the same functions in 
 """
 
 import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 import numbers
 import os
 
 from scenes.errors import InputError
 
-_CHECK = None  # the DepthCheck the forked workers inherited (set in the parent just before the fork)
+_CHECK = None  # in a worker: the DepthCheck it inherited (set by _hold as it starts; never in the parent)
 
 
 def cores():
@@ -40,6 +41,15 @@ def _fit_and_check(check, job):
     return check.fit_and_check(T, region, coarse=coarse, anchor=anchor, also=also)
 
 
+def _hold(check):
+    global _CHECK
+    _CHECK = check
+
+
+def _ready():
+    return True
+
+
 def _placed(job):
     Ts, region_half = job
     return [_CHECK.placed(T, region_half) for T in Ts]
@@ -51,10 +61,13 @@ def _fitted(job):
 
 class Workers:
     """``workers`` processes (default: :func:`cores`) that verify hypotheses against ``check``
-    (a :class:`vision.verify.DepthCheck`); a context manager (the pool is closed on exit)."""
+    (a :class:`vision.verify.DepthCheck`); a context manager (the pool is closed on exit).
+
+    A worker that dies (killed for memory) makes the next call raise
+    ``concurrent.futures.process.BrokenProcessPool``; none is forked again later, when the
+    parent's state may no longer be safe to fork."""
 
     def __init__(self, check, workers=None):
-        global _CHECK
         self.check = check
         self.count = processes(workers)
         self.pool = None
@@ -62,14 +75,18 @@ class Workers:
             import cv2
 
             # OpenCV's thread pool does not survive a fork (a worker that touches it hangs): stop it
-            # for the fork, so that the workers run OpenCV on their own thread, then give it back
+            # for the fork, so that the workers run OpenCV on their own thread, then give it back.
+            # Under fork the check reaches the workers as it is, not pickled.
             threads = cv2.getNumThreads()
             cv2.setNumThreads(1)
-            _CHECK = check
             try:
-                self.pool = multiprocessing.get_context("fork").Pool(self.count)
+                self.pool = ProcessPoolExecutor(self.count, mp_context=multiprocessing.get_context("fork"),
+                                                initializer=_hold, initargs=(check,))
+                self.pool.submit(_ready).result()  # the first call forks every worker, now
+            except BaseException:
+                self.close()
+                raise
             finally:
-                _CHECK = None
                 cv2.setNumThreads(threads)
 
     def __enter__(self):
@@ -81,8 +98,7 @@ class Workers:
     def close(self):
         """Stop the workers (again: nothing)."""
         if self.pool is not None:
-            self.pool.terminate()
-            self.pool.join()
+            self.pool.shutdown(wait=True, cancel_futures=True)
             self.pool = None
 
     def placed(self, poses, region_half):
@@ -100,4 +116,4 @@ class Workers:
         jobs = list(jobs)
         if self.pool is None or len(jobs) < 2:
             return [_fit_and_check(self.check, j) for j in jobs]
-        return self.pool.map(_fitted, jobs, chunksize=1)
+        return list(self.pool.map(_fitted, jobs))

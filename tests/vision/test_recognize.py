@@ -129,10 +129,10 @@ def test_the_ground_truth_scores_perfectly_and_the_estimate_nearly(recognised, s
 
 
 def test_the_poses_do_not_depend_on_the_number_of_workers(recognised, tree, part):
-    scene, maps, rec = recognised
-    one = recognize(maps, scene.cameras[0], tree, part, scene.recipe.bin, workers=1)
-    assert len(one.detections) == len(rec.detections) > 0
-    for a, b in zip(one.detections, rec.detections):
+    scene, maps, _ = recognised
+    one, two = (recognize(maps, scene.cameras[0], tree, part, scene.recipe.bin, workers=n) for n in (1, 2))
+    assert len(one.detections) == len(two.detections) > 0
+    for a, b in zip(one.detections, two.detections):
         assert np.array_equal(a.T_cam_obj, b.T_cam_obj) and a.score == b.score and a.region == b.region
 
 
@@ -159,7 +159,7 @@ def test_recognize_and_score_from_the_command_line(scene_dir, tree, tmp_path, ca
     tree_file = tmp_path / "tree.json"
     save_tree(tree, tree_file)
     poses = tmp_path / "poses.json"
-    assert main(["recognize", str(scene_dir), "--tree", str(tree_file), "--out", str(poses)]) == 0
+    assert main(["recognize", str(scene_dir), "--tree", str(tree_file), "--out", str(poses), "--workers", "1"]) == 0
     doc = json.loads(poses.read_text())
     assert doc["schema"] == "binpick.poses/1" and len(doc["detections"]) == 1
     assert {"T_cam_obj", "T_world_obj", "score", "trace", "obstacles", "region_pixels"} <= set(doc["detections"][0])
@@ -177,6 +177,11 @@ def test_recognize_and_score_from_the_command_line(scene_dir, tree, tmp_path, ca
     assert main(["recognize", str(scene_dir), "--tree", str(other), "--out", str(tmp_path / "x.json")]) == 2
     err = capsys.readouterr().err
     assert "does not hold" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x.json").exists()
+    with pytest.raises(SystemExit) as stop:  # argparse: usage and one error line, exit 2
+        main(["recognize", str(scene_dir), "--tree", str(tree_file), "--out", str(tmp_path / "x.json"),
+              "--workers", "0"])
+    assert stop.value.code == 2 and "--workers: 0 is not a positive integer" in capsys.readouterr().err
     assert not (tmp_path / "x.json").exists()
 
 

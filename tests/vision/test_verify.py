@@ -3,6 +3,11 @@ the edge shift that puts a slid box back, the first stage's check from one predi
 followed by the edge shift, the same answers from one worker and from two, and the
 near-repeat filter of the hypotheses."""
 
+import multiprocessing
+import os
+import signal
+import time
+from concurrent.futures.process import BrokenProcessPool
 from types import SimpleNamespace
 
 import cv2
@@ -10,10 +15,10 @@ import numpy as np
 import pytest
 import trimesh
 
+from scenes.errors import InputError
 from scenes.part import surface_samples
 from scenes.transforms import axis_angle_matrix, make_transform
 from sim.rig import intrinsics
-from scenes.errors import InputError
 from vision.verify import DepthCheck, _distinct_poses
 from vision.workers import Workers
 
@@ -195,7 +200,7 @@ def test_one_worker_and_two_give_the_same_answers():
     poses = [_box_pose(dx, dy, turn) for dx in (-0.01, 0.0, 0.01) for dy in (-0.005, 0.005) for turn in (0.2, 0.3)]
     jobs = [(T, region, coarse, None, ()) for T in poses[:4] for coarse in (True, False)]
     with Workers(check, 1) as one, Workers(check, 2) as two:
-        assert two.pool is not None  # forked, where the platform forks
+        assert two.pool is not None or "fork" not in multiprocessing.get_all_start_methods()
         for a, b in zip(one.placed(poses, region_half), two.placed(poses, region_half)):
             assert np.array_equal(a[0], b[0]) and a[1:] == b[1:]
         for (Ta, va), (Tb, vb) in zip(one.fitted(jobs), two.fitted(jobs)):
@@ -205,3 +210,18 @@ def test_one_worker_and_two_give_the_same_answers():
     for bad in (0, -1, 1.5, "two", True):
         with pytest.raises(InputError, match="workers"):
             Workers(check, bad)
+
+
+@pytest.mark.skipif("fork" not in multiprocessing.get_all_start_methods(), reason="the pool forks")
+def test_a_worker_that_dies_fails_the_call_and_does_not_hang_it():
+    truth = _box_pose()
+    depth, edges = _seen(truth)
+    check = _check(edges=edges, depth=depth)
+    region_half = check.half_pixels(np.flatnonzero(np.isfinite(depth.ravel())))
+    with Workers(check, 2) as two:
+        pid, process = next(iter(two.pool._processes.items()))
+        os.kill(pid, signal.SIGKILL)  # killed, as for memory
+        process.join(10)
+        time.sleep(0.5)  # the pool notices
+        with pytest.raises(BrokenProcessPool):
+            two.placed([truth] * 8, region_half)
