@@ -1,0 +1,22 @@
+"""What every ``binpick`` subcommand shares: the exit statuses and the check of an output
+file's path (:mod:`binpick.cli`)."""
+
+from pathlib import Path
+
+from scenes.errors import InputError
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
+
+
+def out_file(path, what, option="--out"):
+    """``Path`` of a file to write, refused in one line unless its folder exists and is writable."""
+    import os
+
+    out = Path(path)
+    if out.exists() and out.is_dir():
+        raise InputError(f"{option} {out}: a folder; expected the path of the {what} file to write")
+    if not out.parent.exists():
+        raise InputError(f"{option} {out}: folder {out.parent} does not exist; expected an existing folder")
+    if not os.access(out.parent, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
+        raise InputError(f"{option} {out}: not writable; expected a {what} file path you may write")
+    return out
