@@ -35,6 +35,16 @@ def _seen(T, box=BOX):
     return depth.reshape(H, W), _outline(T, box)
 
 
+def _seen_box():
+    """The box at its pose, the check of a sensor that saw it alone, and its region's pixels,
+    full and halved."""
+    truth = _box_pose()
+    depth, edges = _seen(truth)
+    check = _check(edges=edges, depth=depth)
+    region = np.flatnonzero(np.isfinite(depth.ravel()))
+    return truth, check, region, check.half_pixels(region)
+
+
 def _check(edges=None, depth=None, box=BOX):
     mesh = trimesh.creation.box(extents=box)
     points, normals = surface_samples(mesh, 40000, seed=1)
@@ -156,11 +166,7 @@ def test_poses_a_symmetry_turns_into_each_other_are_repeats():
 
 
 def test_the_first_stage_puts_a_slid_box_back_and_checks_it_from_one_prediction():
-    truth = _box_pose()
-    depth, edges = _seen(truth)
-    check = _check(edges=edges, depth=depth)
-    region = np.flatnonzero(np.isfinite(depth.ravel()))
-    region_half = check.half_pixels(region)
+    truth, check, region, region_half = _seen_box()
     v, u = np.divmod(region, W)
     assert np.array_equal(region_half, np.unique((v // 2) * (W // 2) + u // 2))
     slid = _box_pose(0.012, -0.008)  # 13 and 9 pixels: within the first stage's reach
@@ -192,11 +198,7 @@ def test_a_fit_pulled_sideways_is_put_back_by_the_edges():
 
 
 def test_one_worker_and_two_give_the_same_answers():
-    truth = _box_pose()
-    depth, edges = _seen(truth)
-    check = _check(edges=edges, depth=depth)
-    region = np.flatnonzero(np.isfinite(depth.ravel()))
-    region_half = check.half_pixels(region)
+    truth, check, region, region_half = _seen_box()
     poses = [_box_pose(dx, dy, turn) for dx in (-0.01, 0.0, 0.01) for dy in (-0.005, 0.005) for turn in (0.2, 0.3)]
     jobs = [(T, region, coarse, None, ()) for T in poses[:4] for coarse in (True, False)]
     with Workers(check, 1) as one, Workers(check, 2) as two:
@@ -214,10 +216,7 @@ def test_one_worker_and_two_give_the_same_answers():
 
 @pytest.mark.skipif("fork" not in multiprocessing.get_all_start_methods(), reason="the pool forks")
 def test_a_worker_that_dies_fails_the_call_and_does_not_hang_it():
-    truth = _box_pose()
-    depth, edges = _seen(truth)
-    check = _check(edges=edges, depth=depth)
-    region_half = check.half_pixels(np.flatnonzero(np.isfinite(depth.ravel())))
+    truth, check, _, region_half = _seen_box()
     with Workers(check, 2) as two:
         pid, process = next(iter(two.pool._processes.items()))
         os.kill(pid, signal.SIGKILL)  # killed, as for memory
