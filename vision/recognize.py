@@ -25,11 +25,11 @@ paper picks the top of the pile, or largest first):
    region; in ``sweep`` (the default) every work region of every attitude, turned about the
    observed normal.
    :func:`vision.verify.verify` slides each one along the image to where its predicted edges lie
-   on the edge map (:meth:`vision.verify.DepthCheck.edge_shift`). It then fits the best of them
-   to the maps (:meth:`vision.verify.DepthCheck.fit`: a point-to-plane ICP of the part's
+   on the edge map (:meth:`vision.depth_check.DepthCheck.edge_shift`). It then fits the best of them
+   to the maps (:meth:`vision.depth_check.DepthCheck.fit`: a point-to-plane ICP of the part's
    predicted visible surface onto the stereo depth, pulled onto the needle map's normals), and
    lets the edges put each fit back across the image. The pose kept is the one the sensor
-   supports best (:meth:`vision.verify.DepthCheck.score`, times the edge support). The
+   supports best (:meth:`vision.depth_check.DepthCheck.score`, times the edge support). The
    hypotheses are verified by one forked worker per core (:mod:`vision.workers`); the poses do
    not depend on how many. With ``none``, the tree's answer is refined by an ICP on the
    region's points alone (:func:`vision.verify.refine`).
@@ -58,7 +58,8 @@ from scenes.part import surface_samples
 from vision.features import region_description
 from vision.interpretation import (WorkRegion, attitude_scores, best_group, determine, interpretations, pixel_points,
                                    pose, region_view)
-from vision.verify import SWEEP_DEG, VERIFY_MODES, VERIFY_POINTS, DepthCheck, explained, refine, verify
+from vision.depth_check import VERIFY_POINTS, DepthCheck
+from vision.verify import SWEEP_DEG, VERIFY_MODES, explained, refine, verify
 from vision.workers import Workers, processes
 
 log = logging.getLogger(__name__)
@@ -342,7 +343,7 @@ def _by_edges(model, classes, edges, view, trace):
 def read_region(model, regions, label, brothers, *, workers=None, mode="sweep"):
     """:class:`Detection` or :class:`Rejection` of one target region of ``regions``
     (:class:`SceneRegions`; module docstring); ``workers``: a :class:`vision.workers.Workers`
-    holding the scene's :class:`vision.verify.DepthCheck` (None: no verification)."""
+    holding the scene's :class:`vision.depth_check.DepthCheck` (None: no verification)."""
     maps, K = regions.maps, regions.K
     normals = maps.needles[0].normals
     region = regions.pixels(label)

@@ -2,16 +2,16 @@
 machine's cores.
 
 :class:`Workers` forks a pool once per scene, after the scene's
-:class:`vision.verify.DepthCheck` is built, so that each worker holds the check (its maps and
+:class:`vision.depth_check.DepthCheck` is built, so that each worker holds the check (its maps and
 CAD samples) without copying it; each call then sends only poses and pixel indices. Every
 hypothesis is worked on alone by the same code, so the answers do not depend on the number of
 workers (one worker, or a platform without ``fork``, runs the same functions in this process).
 """
 
 import multiprocessing
-from concurrent.futures import ProcessPoolExecutor
 import numbers
 import os
+from concurrent.futures import ProcessPoolExecutor
 
 from scenes.errors import InputError
 
@@ -61,7 +61,7 @@ def _fitted(job):
 
 class Workers:
     """``workers`` processes (default: :func:`cores`) that verify hypotheses against ``check``
-    (a :class:`vision.verify.DepthCheck`); a context manager (the pool is closed on exit).
+    (a :class:`vision.depth_check.DepthCheck`); a context manager (the pool is closed on exit).
 
     A worker that dies (killed for memory) makes the next call raise
     ``concurrent.futures.process.BrokenProcessPool``; none is forked again later, when the

@@ -19,7 +19,8 @@ from scenes.errors import InputError
 from scenes.part import surface_samples
 from scenes.transforms import axis_angle_matrix, make_transform
 from sim.rig import intrinsics
-from vision.verify import DepthCheck, _distinct_poses
+from vision.depth_check import DepthCheck
+from vision.verify import _distinct_poses
 from vision.workers import Workers
 
 W, H = 320, 240
