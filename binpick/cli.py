@@ -11,13 +11,13 @@ import logging
 import signal
 import sys
 import time
-from pathlib import Path
 
 from scenes.errors import InputError, MissingDependencyError
 
 log = logging.getLogger("binpick")
 
-from binpick.common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERNAL, EXIT_OK, out_file  # noqa: F401 (re-exported)
+from binpick.common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERNAL, EXIT_OK, out_file, recipe_from_args  # noqa: F401
+from binpick.picking import POLICIES, cmd_pick
 from binpick.recognition_cli import cmd_accuracy, cmd_export_bop, cmd_recognize, cmd_score
 
 
@@ -175,6 +175,19 @@ def build_parser():
     p.add_argument("--baseline", metavar="FILE", help="the baseline file (default: tests/data/accuracy_baseline.json "
                                                       "of the checkout)")
     p.set_defaults(func=cmd_accuracy)
+    p = sub.add_parser("pick", help="clear bins in the Gymnasium env with a policy and score the picks",
+                       description="Drop --bins bins (reset seeds --seed, --seed + 1, ...) and clear each with a "
+                                   "policy in binpick/BinPick-v0, one simulated pick per step: vision (the recognizer on the "
+                                   "sensor's images), oracle (ground truth) or random. Prints the success rate, the "
+                                   "clearance, the picks per simulated hour and the failure reasons.")
+    _add_scene_args(p)
+    p.add_argument("--policy", choices=POLICIES, default="oracle", help="(default: oracle)")
+    p.add_argument("--gripper", choices=("suction", "parallel_jaw"), default="suction", help="(default: suction)")
+    p.add_argument("--bins", type=_int_at_least(1, "a positive integer"), default=1, help="bins to clear (default: 1)")
+    p.add_argument("--quality", choices=("preview", "fast", "default", "high"), default="fast",
+                   help="the vision policy's images (default: fast)")
+    p.add_argument("--out", metavar="FILE", help="also write the numbers as JSON")
+    p.set_defaults(func=cmd_pick)
     return parser
 
 
@@ -251,23 +264,13 @@ def cmd_parts(args):
     return EXIT_OK
 
 
-def _recipe(args):
-    from scenes.library import is_mesh_path
-    from scenes.recipe import PartCount, SceneRecipe
-
-    if args.recipe:
-        return SceneRecipe.load(args.recipe)
-    spec = str(Path(args.part).resolve()) if is_mesh_path(args.part) else args.part
-    return SceneRecipe(parts=(PartCount(spec, args.count, args.units, args.density),), seed=args.seed)
-
-
 def cmd_drop(args):
     from scenes.files import atomic_write_json, atomic_write_text, staged_output_dir
     from scenes.library import load_part
     from sim.drop import drop, rebuild
     from sim.preview import render_preview, write_png
 
-    recipe = _recipe(args)
+    recipe = recipe_from_args(args)
     parts = {pc.part: load_part(pc.part, units=pc.units, density=pc.density) for pc in recipe.parts}
     t0 = time.perf_counter()
     with staged_output_dir(args.out, owned=DROP_FILES) as stage:
@@ -418,7 +421,7 @@ def cmd_scene(args):
     from sim.backend import mitsuba
     from sim.scene_folder import SCENE_FILES, render_scene, write_scene_files
 
-    recipe = _recipe(args)
+    recipe = recipe_from_args(args)
     _, variant = mitsuba()  # a bad backend is reported before any long work
     t0 = time.perf_counter()
     steps = iter(range(1, 100))

@@ -1,5 +1,5 @@
 """What every ``binpick`` subcommand shares: the exit statuses and the check of an output
-file's path (:mod:`binpick.cli`)."""
+file's path, the recipe of the scene options (:mod:`binpick.cli`)."""
 
 from pathlib import Path
 
@@ -20,3 +20,15 @@ def out_file(path, what, option="--out"):
     if not os.access(out.parent, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
         raise InputError(f"{option} {out}: not writable; expected a {what} file path you may write")
     return out
+
+
+def recipe_from_args(args):
+    """The ``scenes.recipe.SceneRecipe`` of ``--recipe``, or of ``--part``/``--count``/``--units``/
+    ``--density``/``--seed``."""
+    from scenes.library import is_mesh_path
+    from scenes.recipe import PartCount, SceneRecipe
+
+    if args.recipe:
+        return SceneRecipe.load(args.recipe)
+    spec = str(Path(args.part).resolve()) if is_mesh_path(args.part) else args.part
+    return SceneRecipe(parts=(PartCount(spec, args.count, args.units, args.density),), seed=args.seed)

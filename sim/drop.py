@@ -345,9 +345,14 @@ def rebuild(result, parts):
     physics : sim.physics.Physics
     bodies : list of int, body id per instance
     """
-    recipe = result.recipe
+    return build_world(result.recipe, result.instances, parts)
+
+
+def build_world(recipe, instances, parts, *, substeps=1):
+    """:func:`rebuild` from the recipe and any pose snapshot (``instances``: sequence of
+    :class:`Instance`), with ``substeps`` Bullet substeps per step."""
     colors = _colors(recipe)
-    physics = Physics(recipe.physics)
+    physics = Physics(recipe.physics, substeps=substeps)
     physics.add_bin(recipe.bin)
-    bodies = [physics.add_part(parts[i.part], i.T_world_obj, color=colors[i.part]) for i in result.instances]
+    bodies = [physics.add_part(parts[i.part], i.T_world_obj, color=colors[i.part]) for i in instances]
     return physics, bodies

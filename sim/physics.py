@@ -87,6 +87,11 @@ class Physics:
     def client_id(self):
         return self._cid
 
+    @property
+    def engine(self):
+        """The pybullet module; pass :attr:`client_id` on every call."""
+        return self._p
+
     # -- building -----------------------------------------------------------------
     def add_bin(self, spec):
         """Static walls and floor of an open box; returns ``T_world_bin`` (identity)."""

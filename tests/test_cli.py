@@ -53,6 +53,9 @@ def test_drop_writes_recipe_poses_and_preview(tmp_path):
     (["scene", "--quality", "ultra"], "argument --quality: invalid choice: 'ultra'"),
     (["scene", "--count", "0"], "argument --count: 0 is not a positive integer"),
     (["scene", "--recipe", "missing.json"], "--recipe missing.json: not found"),
+    (["pick", "--policy", "greedy"], "argument --policy: invalid choice: 'greedy'"),
+    (["pick", "--bins", "0"], "argument --bins: 0 is not a positive integer"),
+    (["pick", "--gripper", "magnet"], "argument --gripper: invalid choice: 'magnet'"),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, message):
     if args[0] in ("drop", "scene"):
@@ -139,3 +142,14 @@ def test_scene_refuses_a_foreign_folder_before_rendering(tmp_path):
     assert code == 2 and "expected a new, empty or earlier binpick output folder" in stderr
     assert len(stderr.strip().splitlines()) == 1, stderr
     assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+
+
+def test_pick_clears_a_bin_with_the_oracle_and_writes_its_numbers(tmp_path):
+    out = tmp_path / "pick.json"
+    code, stdout, stderr = run("pick", "--policy", "oracle", "--count", "2", "--bins", "1", "--out", str(out))
+    assert code == 0, stderr
+    doc = json.loads(out.read_text())
+    assert doc["policy"] == "oracle" and doc["episodes"][0]["seed"] == 0
+    assert doc["successes"] == sum(e["picked"] for e in doc["episodes"]) <= 2
+    assert doc["attempts"] == doc["successes"] + sum(v for k, v in doc["reasons"].items() if k != "picked")
+    assert f"{doc['successes']} of {doc['attempts']} picks succeeded" in stdout

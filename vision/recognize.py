@@ -433,7 +433,8 @@ def obstacles(detection, regions, candidates, diameter, *, sides=12):
     """The world model around ``detection``: each region of ``candidates`` within the part's
     ``diameter`` of it that it does not explain, as a prism with a regular ``sides``-gon
     footprint (the paper's dodecagonal prism) enclosing the region's points seen from above,
-    from the bin floor (z = 0) to their top, world frame, metres."""
+    from the bin floor (z = 0) to their top (the 95th percentile of their heights: the stereo
+    depth has outliers), world frame, metres."""
     T = regions.camera.T_world_cam
     centre = (T @ detection.T_cam_obj)[:3, 3]
     out = []
@@ -454,7 +455,8 @@ def obstacles(detection, regions, candidates, diameter, *, sides=12):
         apothem = float(((xy - mid) @ u.T).max())
         radius = apothem / np.cos(np.pi / sides)
         corners = mid + radius * np.stack([np.cos(angles + np.pi / sides), np.sin(angles + np.pi / sides)], axis=1)
-        out.append({"region": int(k), "footprint_xy": corners.tolist(), "z_min": 0.0, "z_max": float(w[:, 2].max())})
+        out.append({"region": int(k), "footprint_xy": corners.tolist(), "z_min": 0.0,
+                    "z_max": float(np.percentile(w[:, 2], 95))})
     return out
 
 

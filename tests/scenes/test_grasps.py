@@ -1,0 +1,70 @@
+"""Grasp candidates and planning on the holed block, whose design gives the answers
+(scenes.solids.holed_block: box x -30..30, y -20..20, z 0..24 mm; the step removes x 5..30
+above z 12; a hole of radius 7 about x -12.5, y 0)."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from scenes.grasps import AVOID_RADIUS, DEFAULT_GRIPPER, HULL_ALLOWANCE, MeshRays, candidates, placed, plan
+from scenes.transforms import invert_transform, make_transform
+
+R_CUP = DEFAULT_GRIPPER.cup_radius
+
+
+def _design(block, points_obj):
+    """Object-frame points in design millimetres."""
+    T = block.T_source_obj
+    return (np.asarray(points_obj) @ T[:3, :3].T + T[:3, 3]) * 1000
+
+
+def test_suction_points_keep_the_cup_on_one_face(holed_block):
+    c = candidates(holed_block, "suction")
+    assert len(c.points) > 50
+    d = _design(holed_block, c.points)
+    on_high = np.isclose(c.normals[:, 2], 1.0) & np.isclose(d[:, 2], 24.0, atol=1e-6)
+    assert on_high.sum() > 5
+    slack = 1000 * (DEFAULT_GRIPPER.seal_tolerance - HULL_ALLOWANCE) + 1e-6  # the rim may hang over an edge this little
+    x, y = d[on_high, 0], d[on_high, 1]
+    assert np.all(np.hypot(x + 12.5, y) >= 7 + 1000 * R_CUP - slack)  # clear of the hole
+    assert np.all((x >= -30 + 1000 * R_CUP - slack) & (x <= 5 - 1000 * R_CUP + slack))
+    assert np.all(np.abs(y) <= 20 - 1000 * R_CUP + slack)
+
+
+def test_jaw_pairs_across_the_width_are_40_mm_apart(holed_block):
+    c = candidates(holed_block, "parallel_jaw")
+    across = np.abs(c.normals[:, 1]) > 0.999
+    assert across.sum() > 20
+    np.testing.assert_allclose(c.widths[across], 0.040, atol=1e-6)
+    np.testing.assert_allclose(_design(holed_block, c.points[across])[:, 1], 0.0, atol=1e-6)  # midway
+
+
+def _lying(block):
+    return make_transform(np.eye(3), (0.0, 0.0, 0.0)) @ block.T_source_obj
+
+
+def test_a_lone_flat_block_is_taken_straight_down_on_a_top(holed_block):
+    T = _lying(holed_block)
+    picks = plan(holed_block, T, "suction", MeshRays(placed(holed_block, T, hulls=False)))
+    assert picks
+    best = picks[0]
+    np.testing.assert_allclose(best.approach, [0, 0, -1], atol=1e-9)
+    z = _design(holed_block, (invert_transform(T) @ np.r_[best.point, 1.0])[None, :3])[0, 2]
+    assert z == pytest.approx(24.0, abs=1e-6) or z == pytest.approx(12.0, abs=1e-6)
+
+
+def test_a_lid_over_the_block_leaves_no_grasp(holed_block):
+    T = _lying(holed_block)
+    lid = trimesh.creation.box(extents=(0.2, 0.2, 0.005))
+    lid.apply_translation((0, 0, 0.04))
+    for kind in ("suction", "parallel_jaw"):
+        rays = MeshRays(placed(holed_block, T, hulls=kind != "suction"), [lid])
+        assert plan(holed_block, T, kind, rays) == []
+
+
+def test_a_grasp_that_failed_is_not_planned_again(holed_block):
+    T = _lying(holed_block)
+    rays = MeshRays(placed(holed_block, T, hulls=False))
+    first = plan(holed_block, T, "suction", rays)[0]
+    again = plan(holed_block, T, "suction", rays, avoid=[first.point])
+    assert again and all(np.linalg.norm(p.point - first.point) > AVOID_RADIUS for p in again)
