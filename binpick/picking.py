@@ -9,13 +9,14 @@ from scenes.errors import InputError
 POLICIES = ("vision", "oracle", "random")
 
 
-def make_env(recipe, gripper, obs_mode, quality):
+def make_env(recipe, gripper, obs_mode, quality, render_mode=None):
     import gymnasium as gym
 
     from sim.registration import register
 
     register()
-    return gym.make("binpick/BinPick-v0", recipe=recipe, gripper=gripper, obs_mode=obs_mode, quality=quality)
+    return gym.make("binpick/BinPick-v0", recipe=recipe, gripper=gripper, obs_mode=obs_mode, quality=quality,
+                    render_mode=render_mode)
 
 
 def make_policy(name, env, *, progress=None):

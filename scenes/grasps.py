@@ -399,8 +399,8 @@ def _free(picks, rays, gripper, *, batch=8192):
         R = pick.tool_frame()
         if kind == "suction":
             outline = np.vstack([gripper.suction_outline(), gripper.suction_outline(PLAN_GROW)[1:]])
-        else:
-            outline = gripper.jaw_outline(pick.width, PLAN_GROW)
+        else:  # the simulator's own rays too: a thin edge (a wall's rim) can pass between the grown ones
+            outline = np.vstack([gripper.jaw_outline(pick.width), gripper.jaw_outline(pick.width, PLAN_GROW)])
         placed_outline = outline @ R.T
         origins.append(np.asarray(pick.point) - pick.approach * gripper.start_distance + placed_outline)
         ends_low.append((np.asarray(pick.point) + placed_outline)[:, 2].min())

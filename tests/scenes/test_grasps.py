@@ -68,3 +68,23 @@ def test_a_grasp_that_failed_is_not_planned_again(holed_block):
     first = plan(holed_block, T, "suction", rays)[0]
     again = plan(holed_block, T, "suction", rays, avoid=[first.point])
     assert again and all(np.linalg.norm(p.point - first.point) > AVOID_RADIUS for p in again)
+
+
+@pytest.mark.parametrize("kind", ["suction", "parallel_jaw"])
+def test_the_planner_casts_every_ray_the_simulator_will(holed_block, kind):
+    """The simulator sweeps the tool's exact outline; a planner that cast only the grown one
+    let a wall's 10 mm rim pass between its rays (oracle jaw picks that collided)."""
+    T = _lying(holed_block)
+    cast = []
+    inner = MeshRays(placed(holed_block, T, hulls=kind != "suction"))
+
+    def rays(origins, directions):
+        cast.append(np.asarray(origins))
+        return inner(origins, directions)
+
+    pick = plan(holed_block, T, kind, rays, limit=1)[0]
+    R = pick.tool_frame()
+    outline = DEFAULT_GRIPPER.suction_outline() if kind == "suction" else DEFAULT_GRIPPER.jaw_outline(pick.width)
+    sim = pick.point - pick.approach * DEFAULT_GRIPPER.start_distance + outline @ R.T
+    origins = np.concatenate(cast)
+    assert all(np.min(np.linalg.norm(origins - o, axis=1)) < 1e-12 for o in sim)

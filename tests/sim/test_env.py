@@ -176,6 +176,10 @@ def test_bad_arguments_are_refused_in_one_line():
         gym.make("binpick/BinPick-v0", gripper="magnet")
     with pytest.raises(InputError, match=r"count 0; expected a positive integer"):
         gym.make("binpick/BinPick-v0", count=0)
+    point_lights = {"parts": [{"part": "holed_block", "count": 1}], "rig": {"light_kind": "point"}}
+    with pytest.raises(InputError, match=r"light_kind 'point' with obs_mode 'images'.*expected 'directional'"):
+        gym.make("binpick/BinPick-v0", recipe=point_lights)
+    gym.make("binpick/BinPick-v0", recipe=point_lights, obs_mode="state")  # the ground truth needs no lights
     env = _lone()
     with pytest.raises(InputError, match=r"step\(\) before reset\(\)"):
         env.unwrapped.step(env.action_space.sample())
