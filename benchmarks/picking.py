@@ -88,6 +88,7 @@ def report(results):
         f"Machine: {results['machine']['cpu']}, {results['machine']['cores']} cores, Python "
         f"{results['machine']['python']}. Bins: {results['settings']}.",
         "",
+        *([results["note"], ""] if results.get("note") else []),
         "Success: picked over attempts. Clearance: parts picked over parts dropped. Picks per simulated hour: "
         "successes over the summed simulated cycle time (approach, grasp, 15 cm lift, 1 s hold). Failures: "
         "reason x count, `*` the ones the policy made without a planned grasp. The oracle ends a bin when it "
@@ -128,6 +129,7 @@ def main(argv=None):
     ap.add_argument("--vision-quality", default="fast")
     ap.add_argument("--speed", action="store_true")
     ap.add_argument("--report-only", action="store_true", help="make the report from the rows in --work, run nothing")
+    ap.add_argument("--note", default="", help="a line for the report (how the run was made)")
     ap.add_argument("--work", default=str(Path.home() / ".cache" / "binpick" / "bench-picking"))
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
     args = ap.parse_args(argv)
@@ -146,7 +148,8 @@ def main(argv=None):
     rows = [json.loads(p.read_text()) for p in sorted(work.glob("*-*-*.json"))]
     speeds = [json.loads((work / "speed.json").read_text())] if (work / "speed.json").exists() else []
     results = {"machine": machine("pybullet", "mitsuba", "gymnasium"), "rows": rows, "speed": speeds,
-               "settings": f"{args.count} parts in 0.30 x 0.20 x {args.height} m, drop seeds from reset(seed=b)"}
+               "settings": f"{args.count} parts in 0.30 x 0.20 x {args.height} m, drop seeds from reset(seed=b)",
+               "note": args.note}
     write_results(args.out, "picking", results, report)
 
 
