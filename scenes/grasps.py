@@ -270,6 +270,13 @@ def placed(part, T_world_obj, *, hulls=True):
     return mesh
 
 
+def top_height(part, T_world_obj):
+    """Metres: the world z of ``part``'s highest point at ``T_world_obj`` (the paper's height
+    strategy orders targets by it)."""
+    T = np.asarray(T_world_obj, dtype=np.float64)
+    return float((np.asarray(part.mesh.vertices) @ T[2, :3] + T[2, 3]).max())
+
+
 def bin_walls(inner_size, wall_thickness):
     """``trimesh.Trimesh``: the bin's four walls (world frame, floor centre at the origin)."""
     lx, ly, h = inner_size

@@ -10,7 +10,7 @@ import copy
 import numpy as np
 
 from scenes.errors import InputError
-from scenes.grasps import JAW_MAX_OPENING, Pick, plan
+from scenes.grasps import JAW_MAX_OPENING, Pick, plan, top_height
 from sim.actions import HEAP_MARGIN
 from sim.drop import Instance
 from sim.pile import Snapshot, WorldRays
@@ -95,8 +95,7 @@ class OraclePolicy:
         snapshot = Snapshot(tuple(Instance(n, name, T) for n, (name, T) in enumerate(zip(names, poses))),
                             tuple(int(i) for i in present))
         parts = env.parts
-        tops = [float((np.asarray(parts[name].mesh.vertices) @ T[:3, :3].T + T[:3, 3])[:, 2].max())
-                for name, T in zip(names, poses)]
+        tops = [top_height(parts[name], T) for name, T in zip(names, poses)]
         order = np.argsort(tops, kind="stable")[::-1]
         physics, bodies = env.physics.world(snapshot)
         try:

@@ -20,7 +20,7 @@ import numpy as np
 import trimesh
 
 from scenes.errors import InputError
-from scenes.grasps import MeshRays, bin_walls, placed, plan
+from scenes.grasps import MeshRays, bin_walls, placed, plan, top_height
 from sim.actions import HEAP_MARGIN
 from sim.policies import FailureMemory, blind_action
 from sim.task import observation_from_images
@@ -124,8 +124,7 @@ class VisionPolicy:
     def _order(self, found):
         if self.strategy == "score":
             return sorted(range(len(found)), key=lambda k: -found[k][2])
-        tops = [float((np.asarray(self._parts[n].mesh.vertices) @ T[:3, :3].T + T[:3, 3])[:, 2].max())
-                for n, T, _, _ in found]
+        tops = [top_height(self._parts[n], T) for n, T, _, _ in found]
         return sorted(range(len(found)), key=lambda k: (-tops[k], -found[k][2]))
 
 
