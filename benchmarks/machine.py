@@ -1,31 +1,10 @@
 """The machine a benchmark ran on, for its results file."""
 
-import os
-import platform
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
-import numpy as np
+from binpick.about import machine
 
-
-def machine(*packages):
-    """``{cpu, cores, python, system, numpy, <package>: version...}``."""
-    cpu = platform.processor() or "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    info = {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
-            "system": f"{platform.system()} {platform.release()}", "numpy": np.__version__}
-    for name in packages:
-        try:
-            info[name] = version(name)
-        except PackageNotFoundError:
-            info[name] = None
-    return info
+__all__ = ["machine", "write_results"]
 
 
 def write_results(out, name, results, report):

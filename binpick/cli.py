@@ -16,7 +16,9 @@ from scenes.errors import InputError, MissingDependencyError
 
 log = logging.getLogger("binpick")
 
+from binpick.bench_cli import add_bench_parser
 from binpick.common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERNAL, EXIT_OK, out_file, recipe_from_args  # noqa: F401
+from binpick.dataset_cli import add_dataset_parser
 from binpick.picking import POLICIES, cmd_pick
 from binpick.recognition_cli import cmd_accuracy, cmd_export_bop, cmd_recognize, cmd_score
 
@@ -188,6 +190,8 @@ def build_parser():
                    help="the vision policy's images (default: fast)")
     p.add_argument("--out", metavar="FILE", help="also write the numbers as JSON")
     p.set_defaults(func=cmd_pick)
+    add_dataset_parser(sub)
+    add_bench_parser(sub, _int_at_least)
     return parser
 
 

@@ -9,14 +9,14 @@ from scenes.errors import InputError
 POLICIES = ("vision", "oracle", "random")
 
 
-def make_env(recipe, gripper, obs_mode, quality, render_mode=None):
+def make_env(recipe, gripper, obs_mode, quality, render_mode=None, pick_budget=None):
     import gymnasium as gym
 
     from sim.registration import register
 
     register()
     return gym.make("binpick/BinPick-v0", recipe=recipe, gripper=gripper, obs_mode=obs_mode, quality=quality,
-                    render_mode=render_mode)
+                    render_mode=render_mode, pick_budget=pick_budget)
 
 
 def make_policy(name, env, *, progress=None):
@@ -40,19 +40,21 @@ def _planned(policy):
     return bool(getattr(policy, "last", {}).get("planned", True))
 
 
-def run_policy(env, policy, seeds, *, progress=None):
+def run_policy(env, policy, seeds, *, progress=None, on_step=None, options=None):
     """Episodes of ``policy`` in ``env``, one per reset seed in ``seeds``; returns a ``dict``:
     attempts, successes, success_rate, clearance (parts picked over parts dropped), picks per
     simulated hour, reasons (per failure reason, how many), unplanned (of those, how many the
     policy made without a planned grasp), gave_up (episodes the oracle ended because it found
     no grasp left: it would only repeat a pick it knows is blocked), escaped (parts knocked out
-    of the bin), wall seconds per step (env and policy), and per episode the parts picked."""
+    of the bin), wall seconds per step (env and policy), and per episode the parts picked.
+    ``on_step(info)`` is called after each pick with the step's info; ``options`` are every
+    episode's reset options (``poses``: start from a known pile instead of a fresh drop)."""
     count = env.unwrapped.task.count
     reasons, unplanned, episodes = {}, {}, []
     attempts = successes = gave_up = escaped = 0
     cycle = env_s = policy_s = 0.0
     for seed in seeds:
-        obs, info = env.reset(seed=int(seed))
+        obs, info = env.reset(seed=int(seed), options=options)
         policy.reset(seed=int(seed))
         steps = picked = 0
         while True:
@@ -71,6 +73,8 @@ def run_policy(env, policy, seeds, *, progress=None):
             escaped += len(info["escaped"])
             cycle += info["cycle_time"]
             reasons[info["reason"]] = reasons.get(info["reason"], 0) + 1
+            if on_step is not None:
+                on_step(info)
             if info["reason"] != "picked" and getattr(policy, "name", "") != "random" and not _planned(policy):
                 unplanned[info["reason"]] = unplanned.get(info["reason"], 0) + 1
             if terminated or truncated:

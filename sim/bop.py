@@ -88,9 +88,12 @@ def models_info(part):
 def export_bop(scene_dirs, out, *, poses=(), name="binpick"):
     """Write the BOP dataset ``out`` of the binpick scene folders ``scene_dirs``; ``poses``:
     poses files (``binpick recognize``), each of one of the scenes, for the results CSV.
-    Returns ``dict`` of what was written."""
+    Returns ``dict`` of what was written.
 
-    from sim.contact_sheet import exposure, tone_map
+    Scene by scene: every scene is first loaded (so checked) and released, keeping its cameras
+    and parts (the object ids need all the part names); then each is loaded again, written and
+    released. One scene is in memory at a time (about 22 MB at ``default``), whatever their
+    number; each is read twice."""
     from sim.scene_folder import load_scene
     from sim.score import load_poses, scene_digest
 
@@ -101,7 +104,7 @@ def export_bop(scene_dirs, out, *, poses=(), name="binpick"):
                              "earlier export to replace")
     if not scene_dirs:
         raise InputError("scenes: none given; expected at least one scene folder")
-    scenes = [load_scene(d) for d in scene_dirs]
+    heads = [_head(d) for d in scene_dirs]  # (cameras, parts) of each scene
     digests = [scene_digest(d) for d in scene_dirs]
     docs = []
     for p in poses:
@@ -112,13 +115,13 @@ def export_bop(scene_dirs, out, *, poses=(), name="binpick"):
             raise InputError(f"--poses {p}: not the poses of one of the scenes given; expected a poses file "
                              "written by binpick recognize from one of them") from None
         doc = load_poses(p, scene_dirs[k])
-        names = [c.name for c in scenes[k].cameras]
+        names = [c.name for c in heads[k][0]]
         if doc.get("camera") not in names:
             raise InputError(f"--poses {p}: camera {doc.get('camera')!r}; expected one of {', '.join(names)}")
         docs.append((k, names.index(doc["camera"]), doc))
     parts = {}
-    for d, s in zip(scene_dirs, scenes):
-        for n, part in s.parts().items():
+    for d, (_, scene_parts) in zip(scene_dirs, heads):
+        for n, part in scene_parts.items():
             if n in parts and parts[n].mesh_hash != part.mesh_hash:
                 raise InputError(f"scene {d}: part {n!r} has another mesh than in an earlier scene; expected one "
                                  "mesh per part name across the scenes exported together")
@@ -141,48 +144,14 @@ def export_bop(scene_dirs, out, *, poses=(), name="binpick"):
             info[str(obj_id[n])] = models_info(part)
         for sub in ("models", "models_eval"):
             (stage / sub / "models_info.json").write_text(json.dumps(info, indent=2))
-        cam0 = scenes[0].cameras[0]
+        cam0 = heads[0][0][0]
         (stage / "camera.json").write_text(json.dumps({
             "cx": float(cam0.K[0, 2]), "cy": float(cam0.K[1, 2]), "fx": float(cam0.K[0, 0]), "fy": float(cam0.K[1, 1]),
             "width": cam0.width, "height": cam0.height, "depth_scale": DEPTH_SCALE}, indent=2))
         targets = []
-        for k, s in enumerate(scenes):
-            root = stage / "test" / f"{k + 1:06d}"
-            for sub in ("gray", "depth", "mask_visib"):
-                (root / sub).mkdir(parents=True)
-            cams, gts, gt_info = {}, {}, {}
-            for c, cam in enumerate(s.cameras):
-                T = cam.T_cam_world
-                cams[str(c)] = {"cam_K": cam.K.ravel().tolist(), "depth_scale": DEPTH_SCALE,
-                                "cam_R_w2c": T[:3, :3].ravel().tolist(), "cam_t_w2c": (T[:3, 3] * 1e3).tolist()}
-                img = tone_map(s.images[c].mean(axis=0), exposure(s.images[c]))
-                gray = img[..., 0]  # tone_map repeats the grey level in three channels
-                (root / "gray" / f"{c:06d}.png").write_bytes(encode_png(gray))
-                z = np.nan_to_num(s.truths[c].depth.astype(np.float64), nan=0.0) * 1e3 / DEPTH_SCALE
-                depth_png = encode_png(np.clip(np.rint(z), 0, 65535).astype(np.uint16))
-                (root / "depth" / f"{c:06d}.png").write_bytes(depth_png)
-                rows, rinfo = [], []
-                for j, inst in enumerate(s.instances):
-                    Tc = inst.T_cam_obj[c]
-                    rows.append({"cam_R_m2c": Tc[:3, :3].ravel().tolist(), "cam_t_m2c": (Tc[:3, 3] * 1e3).tolist(),
-                                 "obj_id": obj_id[inst.part]})
-                    visib = s.truths[c].instances == inst.id
-                    (root / "mask_visib" / f"{c:06d}_{j:06d}.png").write_bytes(encode_png(visib.astype(np.uint8) * 255))
-                    all_px = int(s.truths[c].silhouette_pixels[inst.id])
-                    rinfo.append({"bbox_obj": _bbox_of_projection(parts[inst.part], Tc, cam),
-                                  "bbox_visib": _bbox(visib),
-                                  "px_count_all": all_px, "px_count_valid": all_px, "px_count_visib": int(visib.sum()),
-                                  "visib_fract": float(inst.visible_fraction[c])})
-                gts[str(c)], gt_info[str(c)] = rows, rinfo
-                counts = {}
-                for inst in s.instances:
-                    if inst.visible_fraction[c] >= TARGET_VISIBLE:
-                        counts[obj_id[inst.part]] = counts.get(obj_id[inst.part], 0) + 1
-                targets += [{"scene_id": k + 1, "im_id": c, "obj_id": o, "inst_count": n}
-                            for o, n in sorted(counts.items())]
-            (root / "scene_camera.json").write_text(json.dumps(cams, indent=2))
-            (root / "scene_gt.json").write_text(json.dumps(gts, indent=2))
-            (root / "scene_gt_info.json").write_text(json.dumps(gt_info, indent=2))
+        for k, d in enumerate(scene_dirs):
+            # the scene is referenced by this call alone: released when it returns
+            targets += _write_scene(stage / "test" / f"{k + 1:06d}", load_scene(d), k + 1, obj_id, parts)
         (stage / "test_targets_bop19.json").write_text(json.dumps(targets, indent=2))
         results = 0
         if docs:
@@ -206,6 +175,57 @@ def export_bop(scene_dirs, out, *, poses=(), name="binpick"):
         shutil.rmtree(stage, ignore_errors=True)
         raise
     return summary
+
+
+def _head(scene_dir):
+    """``(cameras, parts)`` of a scene folder, loaded whole (and so checked) and released."""
+    from sim.scene_folder import load_scene
+
+    scene = load_scene(scene_dir)
+    return scene.cameras, scene.parts()
+
+
+def _write_scene(root, s, scene_id, obj_id, parts):
+    """Write the scene ``s`` as the BOP scene folder ``root`` (``test/<scene_id>``); returns its
+    BOP19 targets, ``[{scene_id, im_id, obj_id, inst_count}]``."""
+    from sim.contact_sheet import exposure, tone_map
+
+    for sub in ("gray", "depth", "mask_visib"):
+        (root / sub).mkdir(parents=True)
+    cams, gts, gt_info, targets = {}, {}, {}, []
+    for c, cam in enumerate(s.cameras):
+        T = cam.T_cam_world
+        cams[str(c)] = {"cam_K": cam.K.ravel().tolist(), "depth_scale": DEPTH_SCALE,
+                        "cam_R_w2c": T[:3, :3].ravel().tolist(), "cam_t_w2c": (T[:3, 3] * 1e3).tolist()}
+        img = tone_map(s.images[c].mean(axis=0), exposure(s.images[c]))
+        gray = img[..., 0]  # tone_map repeats the grey level in three channels
+        (root / "gray" / f"{c:06d}.png").write_bytes(encode_png(gray))
+        z = np.nan_to_num(s.truths[c].depth.astype(np.float64), nan=0.0) * 1e3 / DEPTH_SCALE
+        depth_png = encode_png(np.clip(np.rint(z), 0, 65535).astype(np.uint16))
+        (root / "depth" / f"{c:06d}.png").write_bytes(depth_png)
+        rows, rinfo = [], []
+        for j, inst in enumerate(s.instances):
+            Tc = inst.T_cam_obj[c]
+            rows.append({"cam_R_m2c": Tc[:3, :3].ravel().tolist(), "cam_t_m2c": (Tc[:3, 3] * 1e3).tolist(),
+                         "obj_id": obj_id[inst.part]})
+            visib = s.truths[c].instances == inst.id
+            (root / "mask_visib" / f"{c:06d}_{j:06d}.png").write_bytes(encode_png(visib.astype(np.uint8) * 255))
+            all_px = int(s.truths[c].silhouette_pixels[inst.id])
+            rinfo.append({"bbox_obj": _bbox_of_projection(parts[inst.part], Tc, cam),
+                          "bbox_visib": _bbox(visib),
+                          "px_count_all": all_px, "px_count_valid": all_px, "px_count_visib": int(visib.sum()),
+                          "visib_fract": float(inst.visible_fraction[c])})
+        gts[str(c)], gt_info[str(c)] = rows, rinfo
+        counts = {}
+        for inst in s.instances:
+            if inst.visible_fraction[c] >= TARGET_VISIBLE:
+                counts[obj_id[inst.part]] = counts.get(obj_id[inst.part], 0) + 1
+        targets += [{"scene_id": scene_id, "im_id": c, "obj_id": o, "inst_count": n}
+                    for o, n in sorted(counts.items())]
+    (root / "scene_camera.json").write_text(json.dumps(cams, indent=2))
+    (root / "scene_gt.json").write_text(json.dumps(gts, indent=2))
+    (root / "scene_gt_info.json").write_text(json.dumps(gt_info, indent=2))
+    return targets
 
 
 def _bbox_of_projection(part, T_cam_obj, cam):

@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from scenes.errors import InputError
-from scenes.files import atomic_write_bytes, atomic_write_text, staged_output_dir
+from scenes.files import atomic_write_bytes, staged_output_dir
 from scenes.library import load_part
 from scenes.recipe import SceneRecipe
 from sim.rig import Camera, Light, QUALITIES, Quality, build_rig, quality
@@ -235,15 +235,27 @@ def write_scene(scene, out):
 def write_scene_files(scene, stage):
     """Write the files of ``scene`` into the folder ``stage`` (a staging folder of
     :func:`scenes.files.staged_output_dir` with ``owned=SCENE_FILES``), ``scene.json`` last."""
+    stage = Path(stage)
+    for name, data in scene_files(scene).items():
+        atomic_write_bytes(stage / name, data)
+
+
+def scene_files(scene):
+    """The bytes of every file of ``scene``'s folder, without writing them.
+
+    Returns
+    -------
+    dict of str -> bytes
+        ``{file name: content}`` in the order of writing, ``scene.json`` (which holds the
+        SHA-256 of every other file) last.
+    """
     from sim.contact_sheet import contact_sheet, exposure, tone_map
     from sim.preview import encode_png
 
-    stage = Path(stage)
-    files = {}
+    blobs = {}
 
     def put(name, data):
-        atomic_write_bytes(stage / name, data)
-        files[name] = hashlib.sha256(data).hexdigest()
+        blobs[name] = data
 
     put("recipe.json", scene.recipe.to_json().encode())
     put("cameras.json", _json({"cameras": [c.to_dict() for c in scene.cameras]}))
@@ -278,11 +290,13 @@ def write_scene_files(scene, stage):
     put("contact_sheet.png", encode_png(contact_sheet(
         scene.images, scene.truths, camera_names=[c.name for c in scene.cameras],
         light_names=[l.name for l in scene.lights])))
-    atomic_write_text(stage / "scene.json", json.dumps({
+    files = {name: hashlib.sha256(data).hexdigest() for name, data in blobs.items()}
+    blobs["scene.json"] = (json.dumps({
         "format": FORMAT, "format_version": FORMAT_VERSION, "quality": scene.quality.to_dict(),
         "renderer": scene.renderer, "instance_count": len(scene.instances), "drop_ok": scene.ok,
         "files": files,
-    }, indent=2) + "\n")
+    }, indent=2) + "\n").encode("utf-8")
+    return blobs
 
 
 def _json(obj):

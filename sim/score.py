@@ -285,3 +285,43 @@ def _source(detection, instances, cam):
     ids = instances[mask]
     ids = ids[ids >= 0]
     return int(np.bincount(ids).argmax()) if len(ids) else None
+
+
+def pool_scores(scores, name, *, min_visible=0.5, attitude_visible=0.7, top=5):
+    """``dict``: the scores of several scenes (:func:`score_scene` answers, each scored with
+    ``min_visible`` among its levels) pooled for part ``name``: AR (MSSD, MSPD, VSD), ADD and
+    ADD-S recall over the instances at least ``min_visible`` visible, weighted by each scene's
+    targets; per detection from a part, the representative attitude right (after the
+    verification and from the tree alone) for instances at least ``attitude_visible``
+    visible, the correct ones (MSSD < 0.1 diameter), the median rotation and translation
+    errors; the share of each scene's ``top`` best-scored detections that are correct;
+    ``found``: the targets with a correct detection from their own region (each counted
+    once). A number with nothing to count is None."""
+    key = f"visible>={min_visible}"
+    rows = [s["parts"][name][key] for s in scores if name in s["parts"] and key in s["parts"][name]]
+    n = sum(r.get("targets", 0) for r in rows)
+
+    def pooled(k):
+        return float(sum(r["targets"] * r[k] for r in rows if r.get("targets")) / n) if n else None
+
+    def share(xs):
+        return float(sum(xs) / len(xs)) if xs else None
+
+    dets = [d for s in scores for d in s["detections"] if d["part"] == name]
+    sourced = [d for d in dets if d.get("source_instance") is not None]
+    seen = [d for d in sourced if d["visible_fraction"] >= attitude_visible and "attitude_right" in d]
+    best = [bool(d.get("correct")) for s in scores
+            for d in sorted((d for d in s["detections"] if d["part"] == name), key=lambda d: -d["score"])[:top]]
+    found = {(k, d["source_instance"]) for k, s in enumerate(scores) for d in s["detections"]
+             if d["part"] == name and d.get("correct") and d.get("visible_fraction", 0) >= min_visible}
+    return {"scenes": len(scores), "targets": n, "found": len(found), "AR": pooled("AR"), "AR_MSSD": pooled("AR_MSSD"),
+            "AR_MSPD": pooled("AR_MSPD"), "AR_VSD": pooled("AR_VSD"), "ADD_recall": pooled("ADD_recall"),
+            "ADD-S_recall": pooled("ADD-S_recall"), "detections": len(dets), "from_a_part": len(sourced),
+            "correct": sum(bool(d["correct"]) for d in sourced),
+            "attitude_count": len(seen), "attitude_right": share([d["attitude_right"] for d in seen]),
+            "tree_attitude_right": share([d["tree_attitude_right"] for d in seen]),
+            f"top{top}_correct": share(best),
+            "rotation_error_deg_median": (float(np.median([d["rotation_error_deg"] for d in sourced]))
+                                          if sourced else None),
+            "translation_error_mm_median": (float(np.median([d["translation_error_mm"] for d in sourced]))
+                                            if sourced else None)}

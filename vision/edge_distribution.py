@@ -176,9 +176,19 @@ def edge_support(edges, direction, dist, centroid, normal, pixel, axis, *, radiu
     """``float`` in [0, 1]: the fraction of the edges of ``dist`` (see :func:`predict`) with an
     edge pixel of ``edges`` within ``radius`` pixels of the predicted place whose edge line is
     within ``angle_deg`` of the predicted direction; NaN when ``dist`` is empty."""
-    e, d = _check_map(edges, direction)
     if not len(dist):
+        _check_map(edges, direction)
         return float("nan")
+    return float(edges_found(edges, direction, dist, centroid, normal, pixel, axis, radius=radius,
+                             angle_deg=angle_deg)[2].mean())
+
+
+def edges_found(edges, direction, dist, centroid, normal, pixel, axis, *, radius=SEARCH_RADIUS_PX,
+                angle_deg=ANGLE_TOLERANCE_DEG):
+    """``(uv (N, 2), lines (N,), found (N,) bool)``: the search of :func:`edge_support`, per
+    predicted edge of ``dist``: its place and direction in the image (:func:`predict`) and
+    whether the edge map has it."""
+    e, d = _check_map(edges, direction)
     uv, lines = predict(dist, centroid, normal, pixel, axis)
     H, W = e.shape
     r = int(radius)
@@ -190,7 +200,7 @@ def edge_support(edges, direction, dist, centroid, normal, pixel, axis, *, radiu
     inside = (u >= 0) & (u < W) & (v >= 0) & (v < H)
     uc, vc = np.clip(u, 0, W - 1), np.clip(v, 0, H - 1)
     found = inside & e[vc, uc] & _same_line(d[vc, uc] + np.pi / 2, lines[:, None], np.radians(angle_deg))
-    return float(found.any(axis=1).mean())
+    return uv, lines, found.any(axis=1)
 
 
 def common_edges(dists, *, tolerance, angle_deg=ANGLE_TOLERANCE_DEG, votes=2):

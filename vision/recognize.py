@@ -340,11 +340,44 @@ def _by_edges(model, classes, edges, view, trace):
     return best, True, trace
 
 
-def read_region(model, regions, label, brothers, *, workers=None, mode="sweep"):
-    """:class:`Detection` or :class:`Rejection` of one target region of ``regions``
-    (:class:`SceneRegions`; module docstring); ``workers``: a :class:`vision.workers.Workers`
-    holding the scene's :class:`vision.depth_check.DepthCheck` (None: no verification)."""
-    maps, K = regions.maps, regions.K
+@dataclass(frozen=True, eq=False)
+class Reading:
+    """A target region read by the tree, before its pose is verified: what the paper's Fig. 4
+    shows (:func:`reading`).
+
+    Attributes
+    ----------
+    label : int
+    brothers : list of int
+        The regions offered as its brothers.
+    view : vision.interpretation.RegionView
+    attitude : int
+        The representative attitude the tree's classification gave.
+    ambiguous : bool
+    trace : list of dict
+    candidates : list of vision.interpretation.Interpretation
+    chosen : int
+        The candidate the attitude's choice (A1-A7, the brothers) took.
+    how : dict
+        The supports the choice measured.
+    """
+
+    label: int
+    brothers: list
+    view: object
+    attitude: int
+    ambiguous: bool
+    trace: list
+    candidates: list
+    chosen: int
+    how: dict
+
+
+def reading(model, regions, label, brothers):
+    """:class:`Reading` of region ``label`` of ``regions`` (:class:`SceneRegions`) with its
+    ``brothers``, or the :class:`Rejection` saying why it cannot be read: the classification
+    down the tree, then the direction and the rotation (steps 1-2 of the module docstring)."""
+    maps = regions.maps
     normals = maps.needles[0].normals
     region = regions.pixels(label)
     if not regions.with_depth[region].any():
@@ -353,7 +386,7 @@ def read_region(model, regions, label, brothers, *, workers=None, mode="sweep"):
     edges = (maps.edges.edges, maps.edges.direction)
     try:
         features = region_description(maps.labels, [by_label[label]] + [by_label[b] for b in brothers], label,
-                                      normals, maps.depth, K, model.egi)
+                                      normals, maps.depth, regions.K, model.egi)
         view = regions.view(label)
     except InputError as e:
         return Rejection(label, f"its features cannot be measured ({e})")
@@ -372,9 +405,20 @@ def read_region(model, regions, label, brothers, *, workers=None, mode="sweep"):
     way = model.tree.attitude(attitude).determination.get("choice")
     k, how = determine(way, candidates, edges, view, brother_views, work)
     c = candidates[k]
-    T = pose(c, view)
     trace.append({"step": "determination", "candidates": len(candidates), "way": way or "A1+A4+A3",
                   "chosen": k, "work_region": c.region.index, "rule": c.rule, **how})
+    return Reading(int(label), list(brothers), view, int(attitude), bool(ambiguous), trace, candidates, int(k), how)
+
+
+def read_region(model, regions, label, brothers, *, workers=None, mode="sweep"):
+    """:class:`Detection` or :class:`Rejection` of one target region of ``regions``
+    (:class:`SceneRegions`; module docstring); ``workers``: a :class:`vision.workers.Workers`
+    holding the scene's :class:`vision.depth_check.DepthCheck` (None: no verification)."""
+    r = reading(model, regions, label, brothers)
+    if isinstance(r, Rejection):
+        return r
+    attitude, ambiguous, trace, view = r.attitude, r.ambiguous, r.trace, r.view
+    T = pose(r.candidates[r.chosen], view)
     points = regions.points(label, limit=REGION_POINTS)
     if mode == "none" or workers is None:
         T, fit = refine(T, points, model.points, model.normals)
@@ -382,8 +426,9 @@ def read_region(model, regions, label, brothers, *, workers=None, mode="sweep"):
         score = explained(T, points, model.points, model.normals) * (AMBIGUOUS_PENALTY if ambiguous else 1.0)
         return Detection(model.part.name, T, float(score), int(label), int(attitude), bool(ambiguous), trace,
                          (int(label),))
-    T, final, v, info = verify(model, workers, view, region, T, attitude, mode=mode)
+    T, final, v, info = verify(model, workers, view, regions.pixels(label), T, attitude, mode=mode)
     trace.append({"step": "verification", **info})
+    maps = regions.maps
     explained_labels = np.unique(maps.labels.ravel()[v["agreeing_pixels"]])
     seen = [(int(b), regions.depth_pixels(b)) for b in explained_labels
             if b > 0 and b != label]
@@ -460,6 +505,18 @@ def obstacles(detection, regions, candidates, diameter, *, sides=12):
     return out
 
 
+def candidate_regions(regions, tree, part, bin_spec):
+    """``(candidates, rejected, on_bin)`` of ``regions`` (:class:`SceneRegions`): the labels
+    of the regions that may be read (off the bin, large enough for ``tree``'s sensor), the
+    :class:`Rejection` of those too small, and the labels of the bin's regions."""
+    maps = regions.maps
+    on_bin = bin_regions(regions, bin_spec, part_height=float(np.min(part.mesh.extents)))
+    least = tree.sensor.min_face_pixels
+    rejected = [Rejection(r.label, f"{r.area} pixels, under the {least} a detectable face needs")
+                for r in maps.regions if r.label not in on_bin and r.area < least]
+    return [r.label for r in maps.regions if r.label not in on_bin and r.area >= least], rejected, on_bin
+
+
 def recognize(maps, camera, tree, part, bin_spec, *, strategy="height", limit=None, verify_mode="sweep",
               workers=None):
     """:class:`Recognition` of one scene's maps (camera 0) with ``tree`` (tree.tree_file.Tree)
@@ -474,11 +531,7 @@ def recognize(maps, camera, tree, part, bin_spec, *, strategy="height", limit=No
     t0 = time.perf_counter()
     model = Model(tree, part)
     regions = SceneRegions(maps, camera)
-    on_bin = bin_regions(regions, bin_spec, part_height=float(np.min(part.mesh.extents)))
-    least = tree.sensor.min_face_pixels
-    rejected = [Rejection(r.label, f"{r.area} pixels, under the {least} a detectable face needs")
-                for r in maps.regions if r.label not in on_bin and r.area < least]
-    candidates = [r.label for r in maps.regions if r.label not in on_bin and r.area >= least]
+    candidates, rejected, on_bin = candidate_regions(regions, tree, part, bin_spec)
     order = targets(regions, candidates, strategy)
     if limit is not None:
         order = order[:int(limit)]
