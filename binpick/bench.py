@@ -311,7 +311,8 @@ def _picking(settings, parts, trees, kept, bar):
         try:  # the recognition's tree where the images are as large; else the policy's own (cached)
             policy = VisionPolicy(env, trees={spec: trees[name]} if same else None, strategy=settings.strategy,
                                   verify_mode=settings.verify, workers=settings.workers, progress=b.note)
-            steps = []
+            steps, seen = [], []
+            recorder = _Recorder(policy, env.unwrapped.coding, seen)
 
             def on_step(info):
                 steps.append({"reason": info["reason"], "cycle_time": float(info["cycle_time"]),
@@ -325,14 +326,44 @@ def _picking(settings, parts, trees, kept, bar):
             if len(poses) != settings.count:
                 raise InputError(f"scene {pile.recipe.seed} of {name}: {len(poses)} parts, not the recipe's "
                                  f"{settings.count}; expected a complete scene folder (delete it from --work)")
-            summary = run_policy(env, policy, [settings.seed], on_step=on_step, options={"poses": poses})
+            summary = run_policy(env, recorder, [settings.seed], on_step=on_step, options={"poses": poses})
         finally:
             env.close()
             b.close()
         summary.update({"steps": steps, "seconds": time.perf_counter() - t0, "pile_seed": settings.seed,
                         "bin_parts": len(poses)})
         out[name] = summary
+        kept[name]["picks_seen"] = seen[:len(steps)]
     return out
+
+
+class _Recorder:
+    """The vision policy, keeping what it saw and did at each pick for the report's picture:
+    camera 0's image, its calibration, the target's recognised pose and the decoded pick."""
+
+    name = "vision"
+
+    def __init__(self, policy, coding, seen):
+        self.policy, self.coding, self.seen = policy, coding, seen
+
+    @property
+    def last(self):
+        return self.policy.last
+
+    def reset(self, *, seed=None):
+        self.policy.reset(seed=seed)
+
+    def __call__(self, observation, info=None):
+        action = self.policy(observation, info)
+        target = self.policy.last.get("target")
+        from sim.rig import Camera
+
+        images = np.array(observation["images"][0], dtype=np.float32)  # camera 0 under each light
+        camera = Camera("camera0", images.shape[-1], images.shape[-2], np.array(observation["K"][0]),
+                        np.array(observation["T_world_cam"][0]))
+        self.seen.append({"images": images, "camera": camera, "target": None if target is None else dict(target),
+                          "pick": self.coding.decode(action), "planned": bool(self.policy.last.get("planned"))})
+        return action
 
 
 def _document(settings, parts, trees, scenes, recognition, picking, timings, work):

@@ -6,7 +6,7 @@
   the determined attitude with the world model's obstacles, and every recognised part;
 - ``accuracy.png``: per part, how many detections survive each stage, and AR;
 - ``errors.png``: histograms of the pose errors;
-- ``picks.png``: the pick outcomes.
+- ``picks.png``: the pick outcomes; ``picks-seen.png``: each pick as the policy saw and planned it.
 
 ``index.html`` shows them with the numbers, settings and versions. Display only: nothing
 here feeds a number of the report.
@@ -19,7 +19,7 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 
-FIGURES = ("maps.png", "steps.png", "accuracy.png", "errors.png", "picks.png")
+FIGURES = ("maps.png", "steps.png", "accuracy.png", "errors.png", "picks.png", "picks-seen.png")
 ZOOM = 320  # pixels of a zoomed panel of steps.png
 
 
@@ -69,6 +69,15 @@ def write_figures(report, kept, folder, *, progress=None):
         picks_chart(report, folder / "picks.png")
         out["picks.png"] = ("The vision policy's picks in the Gymnasium env, per part: how each attempt ended "
                             "(picked, or why not), on the pile of the first scene.")
+        name = next(iter(report["picking"]))
+        if kept.get(name, {}).get("picks_seen"):
+            say("picks-seen.png")
+            picks_picture(kept[name], report["picking"][name]["steps"], folder / "picks-seen.png")
+            out["picks-seen.png"] = (f"The picks of {name} as the vision policy made them: camera 0's image under "
+                                     "light 0 as the policy saw it before each pick (the bin rendered again after "
+                                     "every pick), the recognised target's silhouette at its recognised pose (green) "
+                                     "and the planned suction approach to the contact point (red arrow), titled with "
+                                     "how the pick ended; 'from the maps' where no recognised part gave a plan.")
     return out
 
 
@@ -233,6 +242,35 @@ def _fit(img, height):
 
     h, w = img.shape[:2]
     return cv2.resize(img, (round(w * height / h), height), interpolation=cv2.INTER_AREA)
+
+
+def picks_picture(first, steps, path, *, width=ZOOM):
+    """Draw each pick as the policy saw and planned it (``first["picks_seen"]``, recorded by
+    :mod:`binpick.bench`) beside how it ended (``steps``) at ``path``."""
+    import cv2
+
+    from sim.contact_sheet import exposure, label, tone_map
+    from sim.preview import write_png
+    from sim.score import distance_image
+
+    part = first["part"]
+    tiles = []
+    for k, (seen, step) in enumerate(zip(first["picks_seen"], steps)):
+        cam, images = seen["camera"], seen["images"]
+        img = tone_map(images[0], exposure([images]))
+        if seen["target"] is not None:
+            T_cam_obj = cam.T_cam_world @ np.asarray(seen["target"]["T_world_obj"])
+            mask = (distance_image(part, T_cam_obj, cam) > 0).astype(np.uint8)
+            contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+            cv2.drawContours(img, contours, -1, (60, 220, 60), 1, cv2.LINE_AA)
+        pick = seen["pick"]
+        (u0, v0), (u1, v1) = cam.project(np.stack([pick.point - 0.04 * pick.approach, pick.point]))[0]
+        cv2.arrowedLine(img, (int(round(u0)), int(round(v0))), (int(round(u1)), int(round(v1))), (230, 40, 40), 2,
+                        cv2.LINE_AA, tipLength=0.3)
+        how = "planned" if seen["planned"] else "from the maps"
+        tiles.append(label(_fit(img, round(width * img.shape[0] / img.shape[1])), f"pick {k + 1}: {step['reason']} "
+                                                                                  f"({how})"))
+    write_png(path, np.concatenate(tiles, axis=1))
 
 
 # -- charts -------------------------------------------------------------------------

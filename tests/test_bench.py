@@ -59,7 +59,8 @@ def test_report_page_shows_every_figure_and_the_numbers(bench):
     import cv2
 
     root, report = bench
-    assert set(report["figures"]) == {"maps.png", "steps.png", "accuracy.png", "errors.png", "picks.png"}
+    assert set(report["figures"]) == {"maps.png", "steps.png", "accuracy.png", "errors.png", "picks.png",
+                                      "picks-seen.png"}
     page = (root / "report" / "index.html").read_text()
     for name in report["figures"]:
         img = cv2.imread(str(root / "report" / "figures" / name))
@@ -97,7 +98,7 @@ def test_a_rerun_reads_the_scenes_back_and_replaces_the_report(bench, monkeypatc
     assert again["scenes"][0]["render_s"] is None  # read back, not rendered
     assert again["recognition"]["holed_block"]["AR"] == first["recognition"]["holed_block"]["AR"]
     assert load_report(out)["settings"]["picks"] == 0 and again["picking"] == {}
-    assert "picks.png" not in again["figures"] and (out / "index.html").exists()
+    assert not {"picks.png", "picks-seen.png"} & set(again["figures"]) and (out / "index.html").exists()
     assert not (out / "figures" / "stale.png").exists()  # nothing of the earlier report lingers
 
 
