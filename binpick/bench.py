@@ -103,16 +103,9 @@ class Settings:
 
 
 def _quiet(label, total):
-    class _Bar:
-        def step(self, text="", n=1):
-            pass
+    from binpick.progress import Progress
 
-        def note(self, text):
-            pass
-
-        def close(self):
-            pass
-    return _Bar()
+    return Progress(label, total, enabled=False)
 
 
 def run_bench(settings, out, *, work=None, bar=None):

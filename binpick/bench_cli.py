@@ -76,12 +76,10 @@ def cmd_bench(args):
 
 def summary_text(report):
     """The report's table as text, for the terminal."""
+    from binpick.common import text_table
     from binpick.report import summary_rows
 
-    header, rows = summary_rows(report)
-    widths = [max(len(str(r[k])) for r in [header] + rows) for k in range(len(header))]
-    lines = ["  ".join(str(c).ljust(w) for c, w in zip(row, widths)).rstrip() for row in [header] + rows]
-    return "\n".join([lines[0], "  ".join("-" * w for w in widths)] + lines[1:])
+    return text_table(*summary_rows(report))
 
 
 def _numbers(doc, prefix=""):

@@ -17,7 +17,8 @@ from scenes.errors import InputError, MissingDependencyError
 log = logging.getLogger("binpick")
 
 from binpick.bench_cli import add_bench_parser
-from binpick.common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERNAL, EXIT_OK, out_file, recipe_from_args  # noqa: F401
+from binpick.common import (EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERNAL, EXIT_OK, out_file,  # noqa: F401
+                            recipe_from_args, text_table)
 from binpick.dataset_cli import add_dataset_parser
 from binpick.picking import POLICIES, cmd_pick
 from binpick.recognition_cli import cmd_accuracy, cmd_export_bop, cmd_recognize, cmd_score
@@ -253,18 +254,14 @@ def cmd_parts(args):
         part = load_part(args.part, units=args.units, density=args.density)
         rows.append((part, part.source))
     header = ("name", "size mm (x y z)", "faces", "symmetry", "volume cm3", "mass g", "description")
-    table = [header]
+    table = []
     for part, text in rows:
         kinds = part.face_kind_counts()
         faces = f"{len(part.faces)} (" + ", ".join(f"{v} {k}" for k, v in kinds.items()) + ")"
         size = " x ".join(f"{v:.1f}" for v in part.extents_mm)
         table.append((part.name, size, faces, part.symmetry.label, f"{part.volume * 1e6:.2f}",
                       f"{part.mass * 1e3:.1f}", text))
-    widths = [max(len(r[i]) for r in table) for i in range(len(header))]
-    for k, row in enumerate(table):
-        print("  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip())
-        if k == 0:
-            print("  ".join("-" * w for w in widths))
+    print(text_table(header, table))
     return EXIT_OK
 
 

@@ -32,3 +32,11 @@ def recipe_from_args(args):
         return SceneRecipe.load(args.recipe)
     spec = str(Path(args.part).resolve()) if is_mesh_path(args.part) else args.part
     return SceneRecipe(parts=(PartCount(spec, args.count, args.units, args.density),), seed=args.seed)
+
+
+def text_table(header, rows):
+    """``str``: ``header`` and ``rows`` (sequences of str) as aligned columns, a rule under the header."""
+    table = [tuple(map(str, header))] + [tuple(map(str, r)) for r in rows]
+    widths = [max(len(r[i]) for r in table) for i in range(len(header))]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in table]
+    return "\n".join([lines[0], "  ".join("-" * w for w in widths)] + lines[1:])
