@@ -44,9 +44,11 @@ def quality():
     return Quality("accuracy", 640, 480, 16, 3)
 
 
-def run_set(work, *, progress=None):
+def run_set(work, *, progress=None, trees=None):
     """``dict``: the set's numbers (module docstring), its scenes rendered into ``work`` (a
-    folder; scenes already there are read back, not rendered again)."""
+    folder; scenes already there are read back, not rendered again); ``trees`` (part name ->
+    tree, optional): trees compiled as the set compiles them (default: compiled here, never
+    from the cache, so a stale tree cannot pass)."""
     from scenes.errors import InputError
     from scenes.library import load_part
     from scenes.recipe import BinSpec, PartCount, RigSpec, SceneRecipe
@@ -59,13 +61,16 @@ def run_set(work, *, progress=None):
 
     say = progress or (lambda text: None)
     sensor = Sensor.from_rig(RigSpec())
-    parts, trees, per = {}, {}, {}
+    given, parts, trees, per = trees or {}, {}, {}, {}
     t0 = time.perf_counter()
     for name, seed in SET:
         if name not in parts:
             parts[name] = load_part(name)
-            say(f"tree of {name}")
-            trees[name], _ = cached_tree(parts[name], sensor, cache=False, samples=TREE_SAMPLES)  # never a stale tree
+            if name in given:
+                trees[name] = given[name]
+            else:
+                say(f"tree of {name}")
+                trees[name], _ = cached_tree(parts[name], sensor, cache=False, samples=TREE_SAMPLES)  # never stale
         folder = Path(work) / f"{name}-{seed}"
         recipe = SceneRecipe(parts=(PartCount(name, COUNT),), seed=seed, bin=BinSpec(inner_size=BIN))
         try:

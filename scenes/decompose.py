@@ -7,6 +7,11 @@ decomposition) keeps holes open. Results are cached by mesh hash and settings in
 which pybullet loads directly as a compound of convex hulls. The cache is always read
 back, so a first run and a cached run see the same hulls bit for bit. Hulls are shrunk by
 pybullet's collision margin (see :class:`DecompositionSettings`).
+
+The built-in parts' decompositions at the default settings ship with the package
+(:data:`SHIPPED`, written by ``python -m scenes.decompose --ship``): CoACD takes 5-75 s per
+part on a 2-core machine (knob_plate the longest), which a fresh machine would otherwise pay
+on its first pile. A shipped file is used only where its name (mesh hash and settings) matches.
 """
 
 import logging
@@ -22,6 +27,7 @@ from scenes.files import atomic_write_text, cache_dir
 from scenes.part import mesh_hash
 
 log = logging.getLogger(__name__)
+SHIPPED = Path(__file__).parent / "hulls"  # the built-in parts' decompositions at the default settings
 
 
 @dataclass(frozen=True)
@@ -51,14 +57,18 @@ def hull_file(mesh, *, settings=DecompositionSettings(), folder=None):
         Metres, the frame the hulls should be in (a part's object frame).
     settings : DecompositionSettings
     folder : path-like, optional
-        Cache folder; default ``cache_dir() / "coacd"``.
+        Cache folder; default ``cache_dir() / "coacd"``, after the shipped decompositions
+        (:data:`SHIPPED`).
 
     Returns
     -------
     Path
     """
+    name = f"{mesh_hash(mesh)[:32]}-{settings.key}.obj"
+    if folder is None and (SHIPPED / name).is_file():
+        return SHIPPED / name
     folder = Path(folder) if folder is not None else cache_dir() / "coacd"
-    path = folder / f"{mesh_hash(mesh)[:32]}-{settings.key}.obj"
+    path = folder / name
     if path.is_file():
         return path
     try:
@@ -171,3 +181,25 @@ def _hulls_to_obj(hulls):
         lines += [f"f {a + base} {b + base} {c + base}" for a, b, c in f.tolist()]
         base += len(v)
     return "\n".join(lines) + "\n"
+
+
+def ship():
+    """Write the built-in parts' decompositions at the default settings into :data:`SHIPPED`
+    (those already there are kept), and remove the files no built-in part names any more."""
+    from scenes.library import builtin_names, load_part
+
+    names = set()
+    for part in builtin_names():
+        names.add(hull_file(load_part(part).mesh, folder=SHIPPED).name)
+    for stale in SHIPPED.glob("*.obj"):
+        if stale.name not in names:
+            stale.unlink()
+    return sorted(names)
+
+
+if __name__ == "__main__":
+    import sys
+
+    if sys.argv[1:] != ["--ship"]:
+        sys.exit("usage: python -m scenes.decompose --ship")
+    print("\n".join(ship()))

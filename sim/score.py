@@ -13,8 +13,9 @@ are the instances at least ``min_visible`` visible (BOP: 0.1).
   0.1 of the diameter.
 - Per detection (``diagnostics``): the instance its region came from (the ground truth's
   majority over the region's pixels), whether the representative attitude was right (the
-  class of the truth's viewer direction on the dome against the detection's, after the
-  verification and as the tree's classification gave it; symmetric twins are one class), the
+  shape group of the truth's viewer direction on the dome, through the part's symmetries,
+  against the detection's attitude, after the verification and as the tree's classification
+  gave it, compared by ``tree.tree_file.Tree.attitude_key``: symmetric twins are one), the
   rotation error (degrees, through the symmetries), the translation
   error (mm) and the MSSD against that instance.
 
@@ -163,32 +164,15 @@ def test_distance(truth_depth, camera):
     return np.nan_to_num(d, nan=0.0)
 
 
-def _viewer_class(tree, R_cam_obj, t, symmetries, dome):
-    """The classes (tree groups' ``class``) of the truth's viewer direction and of its
-    symmetric equivalents: the nearest dome direction's group."""
-    d = np.asarray(R_cam_obj).T @ (-np.asarray(t) / np.linalg.norm(t))
-    group_of = {m: g for g in tree.groups for m in g["members"]}
-    out = set()
-    for S in symmetries:
-        k = int(np.argmax(dome @ (S.T @ d)))
-        g = group_of.get(k)
-        if g is not None and g.get("class") is not None:
-            out.add(int(g["class"]))
-    return out
-
-
 def score_scene(scene, doc, parts, *, trees=None, min_visible=0.1, camera=0):
     """``dict``: the scores of the poses file ``doc`` (:func:`load_poses`) against ``scene``
     (sim.scene_folder.Scene); ``parts`` maps part names to scenes.part.Part; ``trees`` (part
     name -> tree.tree_file.Tree, optional) gives the attitude diagnostics."""
-    from tree.dome import dodecahedral_dome
-
     cam = scene.cameras[camera]
     if doc.get("camera", cam.name) != cam.name:
         raise InputError(f"poses: of camera {doc.get('camera')!r}; expected poses in {cam.name}'s frame")
     truth = scene.truths[camera]
     test = test_distance(truth.depth, cam)
-    dome = dodecahedral_dome().centres
     scale = cam.width / 640.0
     dets = doc["detections"]
     names = sorted({i.part for i in scene.instances} | {str(d["part"]) for d in dets})
@@ -258,14 +242,11 @@ def score_scene(scene, doc, parts, *, trees=None, min_visible=0.1, camera=0):
                             "translation_error_mm": float(np.linalg.norm(T[:3, 3] - Tg[:3, 3]) * 1e3),
                             "mssd_mm": float(m * 1e3), "correct": bool(m < 0.1 * diameter)})
                 if tree is not None and d.get("attitude") is not None:
-                    classes = _viewer_class(tree, Tg[:3, :3], Tg[:3, 3], sym, dome)
-
-                    def class_of(group):
-                        return next((g2.get("class") for g2 in tree.groups if g2["index"] == group), None)
-
-                    row["attitude_right"] = bool(class_of(d["attitude"]) in classes)
-                    row["tree_attitude_right"] = bool(class_of(d.get("tree_attitude", d["attitude"])) in classes)
-                    row["true_classes"] = sorted(f"S{c + 1}" for c in classes)
+                    seen = tree.groups_seen(Tg[:3, :3], Tg[:3, 3], sym)
+                    keys = {tree.attitude_key(g2) for g2 in seen}
+                    row["attitude_right"] = bool(tree.attitude_key(d["attitude"]) in keys)
+                    row["tree_attitude_right"] = bool(tree.attitude_key(d.get("tree_attitude", d["attitude"])) in keys)
+                    row["true_attitudes"] = sorted(f"S{g2 + 1}" for g2 in seen)
             out["detections"].append(row)
     return out
 

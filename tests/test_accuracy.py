@@ -6,16 +6,17 @@ import json
 
 import pytest
 
-from binpick.accuracy import TOLERANCE, baseline_path, compare, run_set
+from binpick.accuracy import SET, TOLERANCE, baseline_path, compare, run_set
 
 
-def test_accuracy_has_not_dropped_against_the_baseline(tmp_path):
+def test_accuracy_has_not_dropped_against_the_baseline(tmp_path, default_trees):
     from sim.backend import mitsuba
 
     baseline = json.loads(baseline_path().read_text())
     if baseline.get("variant") not in (None, mitsuba()[1]):
         pytest.skip(f"the baseline was rendered with {baseline['variant']}, this machine renders with {mitsuba()[1]}")
-    now = run_set(tmp_path)
+    # the trees compiled as run_set compiles them, shared with the other tests
+    now = run_set(tmp_path, trees={name: default_trees[name] for name, _ in SET})
     failures, changes = compare(now, baseline)
     print("\n".join(["changed since the baseline:"] + changes if changes else ["nothing changed"]))
     assert not failures, f"AR dropped by more than {TOLERANCE}: {failures}; changed: {changes}"

@@ -12,14 +12,23 @@ from binpick.cli import main
 from binpick.progress import Progress
 from scenes.errors import InputError
 
-SMALL = dict(scenes=1, count=4, quality="fast", picks=1, pick_quality="fast", tree_samples=4)
+SMALL = dict(scenes=1, count=4, quality="fast", picks=1, pick_quality="fast", tree_samples=8)
 
 
 @pytest.fixture(scope="module")
-def bench(tmp_path_factory):
+def bench(tmp_path_factory, default_trees):
     import os
 
+    from scenes.library import load_part
+    from scenes.recipe import RigSpec
+    from tree.apparent import Sensor
+    from tree.compile import cache_key
+    from tree.tree_file import save_tree
+
     root = tmp_path_factory.mktemp("bench")
+    # a warm tree cache, as a second run finds it: the session's tree (the same settings) saved where the bench looks
+    key = cache_key(load_part("holed_block"), Sensor.from_rig(RigSpec()), samples=SMALL["tree_samples"])[:20]
+    save_tree(default_trees["holed_block"], root / "cache" / "trees" / f"holed_block-{key}.json")
     old = os.environ.get("BINPICK_CACHE_DIR")
     os.environ["BINPICK_CACHE_DIR"] = str(root / "cache")
     try:
@@ -52,6 +61,7 @@ def test_report_numbers_are_those_of_the_saved_poses_scored_again(bench):
     assert rec["targets"] == sum(i.visible_fraction[0] >= 0.5 for i in scene.instances)
     assert row["instances"] == len(scene.instances) == 4
     assert report["settings"]["count"] == 4 and report["machine"]["cores"] >= 1 and report["renderer"]
+    assert report["parts"]["holed_block"]["tree"]["cached"]  # the warm cache was read
 
 
 @pytest.mark.slow

@@ -98,6 +98,30 @@ class Tree:
                 return a
         raise InputError(f"group {group}: no representative attitude in this tree")
 
+    def groups_seen(self, R_cam_obj, t_cam_obj, symmetries=None):
+        """``set`` of int: the shape groups a part at ``R_cam_obj``, ``t_cam_obj`` (camera
+        frame) shows the camera, one per rotation of ``symmetries`` ((K, 3, 3), the part's;
+        default the identity alone): the group of the dome direction nearest the viewer
+        direction (the camera's direction in the object frame)."""
+        from tree.dome import dodecahedral_dome
+
+        t = np.asarray(t_cam_obj, dtype=np.float64)
+        d = np.asarray(R_cam_obj, dtype=np.float64).T @ (-t / np.linalg.norm(t))
+        dome = dodecahedral_dome().centres  # the groups' members index its 60 directions
+        group_of = {int(m): int(g["index"]) for g in self.groups for m in g["members"]}
+        rotations = [np.eye(3)] if symmetries is None else np.asarray(symmetries, dtype=np.float64).reshape(-1, 3, 3)
+        seen = (group_of.get(int(np.argmax(dome @ (S.T @ d)))) for S in rotations)
+        return {g for g in seen if g is not None}
+
+    def attitude_key(self, group):
+        """What two shape groups share when they are one representative attitude: the group's
+        class (symmetric twins are one class), or the group itself where it has none (nothing
+        detectable)."""
+        g = next((g for g in self.groups if g["index"] == group), None)
+        if g is None:
+            raise InputError(f"group {group}: not a shape group of this tree ({len(self.groups)} groups)")
+        return ("class", int(g["class"])) if g.get("class") is not None else ("group", int(group))
+
     def check(self, part, sensor):
         """Refuse a tree compiled for another part or sensor, with a one-line error."""
         if part.mesh_hash != self.part.get("mesh_sha256"):

@@ -36,7 +36,8 @@ paper picks the top of the pile, or largest first):
 
 Each detection carries a confidence (the verification's score; with ``none``, the share of the
 region's points within ``INLIER_M`` of the fitted surface, halved for an ambiguous class), the
-region, and its trace: every node passed with its rule, value and threshold, the candidates,
+region, its attitude (the shape group its final pose shows the camera, :func:`shown_attitude`;
+the tree's classification is kept beside it), and its trace: every node passed with its rule, value and threshold, the candidates,
 the choice and the verification. A region that cannot be read is reported with its reason.
 Regions on the bin (its floor and walls, known from the calibration) are set aside first.
 Regions that a well-verified detection explains are not tried again, and detections of one
@@ -92,10 +93,11 @@ class Detection:
     region : int
         The target region's label.
     attitude : int
-        The representative attitude (shape group index) it was read as.
+        The shape group its pose shows the camera (:func:`shown_attitude`): the attitude it
+        was read as, after the verification.
     ambiguous : bool
-        The tree could not separate that attitude from others (the class was chosen by the
-        edges without a decisive margin).
+        The tree could not separate its attitude from others (the class was chosen by the
+        edges without a decisive margin), and the verification kept that attitude.
     trace : list of dict
         Why: each step with its rule and values.
     regions : tuple of int
@@ -424,10 +426,11 @@ def read_region(model, regions, label, brothers, *, workers=None, mode="sweep"):
         T, fit = refine(T, points, model.points, model.normals)
         trace.append({"step": "refinement", **fit})
         score = explained(T, points, model.points, model.normals) * (AMBIGUOUS_PENALTY if ambiguous else 1.0)
-        return Detection(model.part.name, T, float(score), int(label), int(attitude), bool(ambiguous), trace,
-                         (int(label),))
-    T, final, v, info = verify(model, workers, view, regions.pixels(label), T, attitude, mode=mode)
-    trace.append({"step": "verification", **info})
+        return Detection(model.part.name, T, float(score), int(label), shown_attitude(model, T), bool(ambiguous),
+                         trace, (int(label),), int(attitude))
+    T, _, v, info = verify(model, workers, view, regions.pixels(label), T, attitude, mode=mode)
+    final = shown_attitude(model, T)
+    trace.append({"step": "verification", **info, "attitude": f"S{final + 1}"})
     maps = regions.maps
     explained_labels = np.unique(maps.labels.ravel()[v["agreeing_pixels"]])
     seen = [(int(b), regions.depth_pixels(b)) for b in explained_labels
@@ -436,6 +439,14 @@ def read_region(model, regions, label, brothers, *, workers=None, mode="sweep"):
     return Detection(model.part.name, T, float(v["score"]), int(label), int(final),
                      bool(ambiguous and final == attitude),
                      trace, (int(label),) + tuple(ours), int(attitude))
+
+
+def shown_attitude(model, T_cam_obj):
+    """The shape group (index) the part at ``T_cam_obj`` shows the camera: the attitude a
+    detection reports, the one its pose is in (a hypothesis from one attitude's work region
+    can be fitted into a neighbouring one)."""
+    (group,) = model.tree.groups_seen(T_cam_obj[:3, :3], T_cam_obj[:3, 3])
+    return int(group)
 
 
 def brothers_of(regions, label, candidates, diameter, *, count=BROTHERS):

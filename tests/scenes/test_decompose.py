@@ -36,6 +36,22 @@ def test_decomposition_is_cached_and_read_back(tmp_path, holed_block, monkeypatc
     assert path.read_bytes() == first
     hulls = decompose.read_hulls(path)
     assert 1 < len(hulls) <= 12
+    assert first == (decompose.SHIPPED / path.name).read_bytes()  # what ships is what CoACD makes here
+
+
+def test_every_builtin_part_ships_its_decomposition(tmp_path, monkeypatch):
+    from scenes.library import builtin_names, load_part
+
+    def fail(*args, **kwargs):
+        raise AssertionError("CoACD ran although the decomposition ships")
+
+    monkeypatch.setenv("BINPICK_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(decompose, "_run_coacd", fail)
+    for name in builtin_names():
+        path = decompose.hull_file(load_part(name).mesh)
+        assert path.parent == decompose.SHIPPED and len(decompose.read_hulls(path)) >= 1, name
+    assert sorted(p.name for p in decompose.SHIPPED.glob("*.obj")) == sorted(
+        decompose.hull_file(load_part(n).mesh).name for n in builtin_names())  # nothing stale ships
 
 
 def test_holed_block_keeps_its_hole_open(holed_block):

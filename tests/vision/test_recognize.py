@@ -12,14 +12,12 @@ import pytest
 from binpick.cli import main
 from scenes.errors import InputError
 from scenes.library import load_part
-from scenes.recipe import RigSpec, SceneRecipe
+from scenes.recipe import SceneRecipe
 from scenes.transforms import axis_angle_matrix, make_transform, rotation_angle
 from sim.drop import Instance
 from sim.rig import Quality
 from sim.scene_folder import load_scene, render_instances, write_scene
 from sim.score import load_poses, poses_document, score_scene
-from tree.apparent import Sensor
-from tree.compile import compile_tree
 from tree.tree_file import save_tree
 from vision.maps import compute_maps
 from vision.recognize import Model, recognize
@@ -34,9 +32,9 @@ def part():
 
 
 @pytest.fixture(scope="module")
-def tree(part):
+def tree(default_trees):
     # the default rig's sensor, few observations: a quick compile that still separates the top faces
-    return compile_tree(part, Sensor.from_rig(RigSpec()), samples=8)
+    return default_trees["holed_block"]
 
 
 @pytest.fixture(scope="module")
@@ -119,6 +117,15 @@ def test_the_ground_truth_scores_perfectly_and_the_estimate_nearly(recognised, s
     assert row["targets"] == 1 and row["AR_MSSD"] == 1.0 and row["AR_MSPD"] == 1.0 and row["AR_VSD"] > 0.8
     det = scores["detections"][0]
     assert det["source_instance"] == 0 and det["correct"] and det["attitude_right"]
+    # the detection's attitude is the one its pose shows, the truth's; another class's is wrong
+    d = rec.detections[0]
+    assert tree.groups_seen(d.T_cam_obj[:3, :3], d.T_cam_obj[:3, 3]) == {d.attitude}
+    truth = scene.instances[0].T_cam_obj[0]
+    assert d.attitude in tree.groups_seen(truth[:3, :3], truth[:3, 3], part.symmetry.rotations())
+    other = next(g["index"] for g in tree.groups if tree.attitude_key(g["index"]) != tree.attitude_key(d.attitude))
+    wrong = dict(doc, detections=[dict(doc["detections"][0], attitude=other)])
+    assert not score_scene(scene, wrong, {"holed_block": part}, trees={"holed_block": tree})["detections"][0][
+        "attitude_right"]
     # the truth itself, as a poses file: zero error, recall 1 at every threshold
     gt = dict(doc, detections=[dict(doc["detections"][0], T_cam_obj=scene.instances[0].T_cam_obj[0].tolist())])
     perfect = score_scene(scene, gt, {"holed_block": part})
@@ -316,3 +323,36 @@ def test_scoring_matches_each_estimate_to_its_own_instance_among_several(part, t
     assert both["visible>=0.1"]["targets"] == 2 and both["visible>=0.1"]["AR"] == 1.0
     one = score_scene(scene, doc((T[1], 0.9), (T[1], 0.8)), {"holed_block": part})["parts"]["holed_block"]
     assert one["visible>=0.1"]["AR_MSSD"] == 0.5  # two estimates of block 1: one matched, block 0 missed
+
+
+def test_the_attitude_a_pose_shows_is_the_group_of_its_nearest_dome_direction(tree):
+    from scenes.errors import InputError as Refused
+    from tree.dome import dodecahedral_dome, viewer_frame
+
+    dome = dodecahedral_dome().centres
+    group_of = {m: g["index"] for g in tree.groups for m in g["members"]}
+    t = np.array([0.02, -0.01, 0.45])  # off the optical axis: the viewer direction is the line of sight's
+    aim = _turn_onto(t / np.linalg.norm(t), np.array([0.0, 0.0, 1.0]))
+    for k, d in enumerate(dome):
+        # seen from dome direction k, nudged 5 deg towards its nearest neighbour (half a cell is about 10 deg)
+        near = dome[np.argsort(dome @ d)[-2]]
+        side = (near - (near @ d) * d) / np.linalg.norm(near - (near @ d) * d)
+        R = aim @ viewer_frame(d + np.tan(np.radians(5.0)) * side)
+        assert tree.groups_seen(R, t) == {group_of[k]}, k
+    # a symmetry that turns direction 7 onto direction 0 adds direction 7's group to direction 0's
+    assert group_of[0] != group_of[7]
+    R = aim @ viewer_frame(dome[0])
+    assert tree.groups_seen(R, t, [np.eye(3), _turn_onto(dome[0], dome[7])]) == {group_of[0], group_of[7]}
+    # twins are one attitude; a group with no class (nothing detectable) is its own; another index is refused
+    for g in tree.groups:
+        key = tree.attitude_key(g["index"])
+        assert key == (("class", g["class"]) if g.get("class") is not None else ("group", g["index"]))
+    with pytest.raises(Refused, match="not a shape group"):
+        tree.attitude_key(len(tree.groups) + 3)
+
+
+def _turn_onto(a, b):
+    """The least rotation taking unit vector ``b`` onto unit vector ``a``."""
+    v, c = np.cross(b, a), float(b @ a)
+    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + K + K @ K / (1 + c)
