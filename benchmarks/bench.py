@@ -4,8 +4,8 @@ Usage::
 
     python benchmarks/bench.py [--runs cold warm] [--out DIR]
 
-``cold``: a fresh cache (the tree compiled, the convex hulls decomposed) and a fresh work
-folder (every scene dropped and rendered), as on a new machine; ``warm``: the same run again,
+``cold``: a fresh cache (the tree compiled; the built-in parts' convex hulls ship with the
+package) and a fresh work folder (every scene dropped and rendered), as on a new machine; ``warm``: the same run again,
 the tree and the scenes read back (the picks are simulated and re-rendered every time).
 Each run is ``binpick bench`` in its own process, with its default settings. Writes
 ``benchmarks/results/bench.json`` and ``.md`` with the machine named, each run's stage times
@@ -57,8 +57,8 @@ def report_md(res):
              "whose load it still shows).", "",
              "Default settings: 2 scenes of 20 holed_block in the 0.30 x 0.20 x 0.08 m tray at `default` quality, "
              "`sweep` verification, 5 vision-policy suction picks seen at `fast`. `cold`: a fresh cache and work "
-             "folder (tree compiled, hulls decomposed, scenes rendered); `warm`: the same again, tree and scenes "
-             "read back.", "",
+             "folder (tree compiled, scenes rendered; the built-in parts' hulls ship); `warm`: the same again, "
+             "tree and scenes read back.", "",
              "| run | load before | wall s | tree s | scenes s | recognition s (2 scenes, maps and scoring in) | "
              "picking s (5 picks) | report s | AR | top-5 | picks |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["runs"]:
