@@ -23,7 +23,8 @@ paper picks the top of the pile, or largest first):
    hypotheses (:func:`vision.verify.hypotheses`) are the tree's answer and the other candidates
    of its attitude. In ``all`` they add those of every attitude whose work regions look like the
    region; in ``sweep`` (the default) every work region of every attitude, turned about the
-   observed normal.
+   observed normal, each planar one also with the region's centre at either end of its face
+   (a fragment of a face is not centred on it).
    :func:`vision.verify.verify` slides each one along the image to where its predicted edges lie
    on the edge map (:meth:`vision.depth_check.DepthCheck.edge_shift`). It then fits the best of them
    to the maps (:meth:`vision.depth_check.DepthCheck.fit`: a point-to-plane ICP of the part's
@@ -428,7 +429,7 @@ def read_region(model, regions, label, brothers, *, workers=None, mode="sweep"):
         score = explained(T, points, model.points, model.normals) * (AMBIGUOUS_PENALTY if ambiguous else 1.0)
         return Detection(model.part.name, T, float(score), int(label), shown_attitude(model, T), bool(ambiguous),
                          trace, (int(label),), int(attitude))
-    T, _, v, info = verify(model, workers, view, regions.pixels(label), T, attitude, mode=mode)
+    T, _, v, info = verify(model, workers, view, regions.pixels(label), T, attitude, mode=mode, points=points)
     final = shown_attitude(model, T)
     trace.append({"step": "verification", **info, "attitude": f"S{final + 1}"})
     maps = regions.maps

@@ -26,6 +26,9 @@ VERIFY_REFINED = 4  # ... and the best of those fitted finely, then checked agai
 VERIFY_MODES = ("none", "attitude", "all", "sweep")
 SWEEP_DEG = 15.0  # the sweep's turns about the observed normal
 VERIFY_INERTIA = 0.5  # in "all", attitudes whose nearest work region is this close in face inertia
+SLIDE_MIN_M = 0.004  # the sweep slides a fragment of a face to the face's ends where they lie this far off
+FACE_DEG = 10.0  # a model sample within this of a planar work region's normal, and ...
+FACE_M = 0.001  # ... this close to its plane, is on its face
 
 
 def refine(T_cam_obj, observed, model_points, model_normals, *, iterations=ICP_ITERATIONS):
@@ -113,9 +116,49 @@ def _distinct_poses(poses, *, symmetries=None, degrees=3.0, metres=0.003):
     return keep
 
 
-def hypotheses(model, view, first, attitude, mode):
+def _face(model, r):
+    """``(axes (2, 3), lo (2,), hi (2,))``: the face of planar work region ``r`` on the model's
+    samples, its principal axes in its plane (object frame) and its extent along them about
+    ``r.centre``; None for a curved region or too few samples."""
+    cache = model.__dict__.setdefault("_faces", {})
+    if id(r) not in cache:
+        P, N = model.points, model.normals
+        on = (N @ r.normal >= np.cos(np.radians(FACE_DEG))) & (np.abs((P - r.centre) @ r.normal) <= FACE_M)
+        if r.curved or on.sum() < 10:
+            cache[id(r)] = None
+        else:
+            Q = P[on] - r.centre
+            Q -= np.outer(Q @ r.normal, r.normal)
+            _, vecs = np.linalg.eigh(Q.T @ Q)
+            axes = vecs[:, [2, 1]].T  # the major, then the minor axis in the plane
+            proj = Q @ axes.T
+            cache[id(r)] = (axes, proj.min(axis=0), proj.max(axis=0))
+    return cache[id(r)]
+
+
+def _slides(model, r, R, points):
+    """Object-frame offsets of the point the observed region's centre falls on, from ``r``'s
+    centre, along its face's major axis: where a fragment of the face (camera-frame
+    ``points``) at turn ``R`` fits at either end of the face; [] when it fills the face."""
+    face = _face(model, r)
+    if face is None or points is None or len(points) < 10:
+        return []
+    axes, lo, hi = face
+    a = R @ axes[0]
+    x = (points - points.mean(axis=0)) @ a
+    below, above = float(np.percentile(x, 2)), float(np.percentile(x, 98))
+    # the region's centre lies between lo - below and hi - above along the axis
+    ends = [v for v in (lo[0] - below, hi[0] - above) if abs(v) >= SLIDE_MIN_M]
+    return [v * axes[0] for v in ends] if (hi[0] - above) - (lo[0] - below) >= SLIDE_MIN_M else []
+
+
+def hypotheses(model, view, first, attitude, mode, points=None):
     """``(hypotheses, attitudes)``: the poses verification chooses among, each ``(T, attitude,
-    rule)``, the tree's answer ``first`` first (:mod:`vision.recognize`, step 4)."""
+    rule)``, the tree's answer ``first`` first (:mod:`vision.recognize`, step 4). In ``sweep``,
+    each turn of a planar work region is also tried with the region's centre at either end of
+    the face's major axis (:func:`_slides`, from the region's camera-frame ``points``): a
+    region cut by a shadow, an occluder or a hole is a fragment of its face, and its centre is
+    not the face's."""
     hyps = [(first, attitude, "tree")]
     if mode == "attitude":
         attitudes = [attitude]
@@ -135,12 +178,18 @@ def hypotheses(model, view, first, attitude, mode):
                     Rs = attitudes_from_region(view.mean_normal, angles, r.normal, r.axis)
                 except InputError:
                     continue
-                hyps += [(pose(Interpretation(r, R, angle, "sweep"), view), a, "sweep") for angle, R in zip(angles, Rs)]
+                for angle, R in zip(angles, Rs):
+                    T = pose(Interpretation(r, R, angle, "sweep"), view)
+                    hyps.append((T, a, "sweep"))
+                    for o in _slides(model, r, R, points):  # the region's centre elsewhere on the face
+                        S = T.copy()
+                        S[:3, 3] -= R @ o
+                        hyps.append((S, a, "slide"))
     keep = _distinct_poses([h[0] for h in hyps], symmetries=model.repeats)
     return [hyps[k] for k in keep], attitudes
 
 
-def verify(model, workers, view, region, first, attitude, *, mode="sweep"):
+def verify(model, workers, view, region, first, attitude, *, mode="sweep", points=None):
     """``(T, attitude, check, info)``: the pose the maps support best among the
     :func:`hypotheses`, in three stages, each scored by the depth check times the edge support
     (``workers``: a :class:`vision.workers.Workers` holding the scene's :class:`~vision.depth_check.DepthCheck`):
@@ -151,8 +200,9 @@ def verify(model, workers, view, region, first, attitude, *, mode="sweep"):
     :data:`~vision.depth_check.FIT_MAX_TURN_DEG` of the shifted hypothesis, the edges' move after it to
     :data:`~vision.depth_check.FIT_EDGE_REACH_PX`) and checked, and so are the same hypothesis before the fits and
     after the coarse fit: the best of the three is the hypothesis's answer.
+    ``points``: the region's camera-frame points, for the sweep's slides (:func:`hypotheses`).
     ``info["tree_first_score"]``: the first stage's score of the tree's answer."""
-    hyps, attitudes = hypotheses(model, view, first, attitude, mode)
+    hyps, attitudes = hypotheses(model, view, first, attitude, mode, points)
     region_half = workers.check.half_pixels(region)
     placed = workers.placed([T for T, _, _ in hyps], region_half)
     first_stage = sorted(((depth * sup, k) for k, (_, sup, depth) in enumerate(placed)), key=lambda x: (-x[0], x[1]))

@@ -225,3 +225,29 @@ def test_a_worker_that_dies_fails_the_call_and_does_not_hang_it():
         time.sleep(0.5)  # the pool notices
         with pytest.raises(BrokenProcessPool):
             two.placed([truth] * 8, region_half)
+
+
+def test_a_fragment_of_a_face_is_slid_to_either_end_of_it():
+    from vision.verify import _slides
+
+    mesh = trimesh.creation.box(extents=(0.060, 0.020, 0.010))
+    points, normals = surface_samples(mesh, 40000, seed=1)
+    model = SimpleNamespace(points=points, normals=normals)
+    top = SimpleNamespace(normal=np.array([0.0, 0.0, 1.0]), centre=np.array([0.0, 0.0, 0.005]), curved=False)
+    R = axis_angle_matrix(np.array([0.0, 0.0, 1.0]), 0.3)
+    t = np.array([0.01, -0.02, 0.4])
+    rng = np.random.default_rng(3)
+
+    def seen(x0, x1):  # a piece of the top face, x in [x0, x1], in the camera frame
+        p = np.column_stack([rng.uniform(x0, x1, 2000), rng.uniform(-0.01, 0.01, 2000), np.full(2000, 0.005)])
+        return p @ R.T + t
+
+    # the right third seen: its centre is 20 mm from the face's, at either end of the major axis
+    offsets = _slides(model, top, R, seen(0.010, 0.030))
+    assert len(offsets) == 2
+    ends = sorted(float(o @ [1.0, 0.0, 0.0]) for o in offsets)
+    assert np.allclose(ends, [-0.020, 0.020], atol=0.001)
+    assert all(abs(o[1]) < 1e-3 and abs(o[2]) < 1e-9 for o in offsets)  # along the face, on its major axis
+    # the whole face seen fills it: nothing to slide; a curved region is never slid
+    assert _slides(model, top, R, seen(-0.030, 0.030)) == []
+    assert _slides(model, SimpleNamespace(**{**vars(top), "curved": True}), R, seen(0.010, 0.030)) == []
