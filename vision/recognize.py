@@ -38,8 +38,9 @@ paper picks the top of the pile, or largest first):
 Each detection carries a confidence (the verification's score; with ``none``, the share of the
 region's points within ``INLIER_M`` of the fitted surface, halved for an ambiguous class), the
 region, its attitude (the shape group its final pose shows the camera, :func:`shown_attitude`;
-the tree's classification is kept beside it), and its trace: every node passed with its rule, value and threshold, the candidates,
-the choice and the verification. A region that cannot be read is reported with its reason.
+the tree's classification is kept beside it), and its trace: every node passed with its rule,
+value and threshold, the candidates, the choice and the verification. A region that cannot be
+read is reported with its reason.
 Regions on the bin (its floor and walls, known from the calibration) are set aside first.
 Regions that a well-verified detection explains are not tried again, and detections of one
 part from several of its regions are merged: the best scored is kept (:func:`suppress`).
@@ -94,8 +95,9 @@ class Detection:
     region : int
         The target region's label.
     attitude : int
-        The shape group its pose shows the camera (:func:`shown_attitude`): the attitude it
-        was read as, after the verification.
+        The shape group its pose shows the camera (:func:`shown_attitude`), after the
+        verification: a representative attitude, or a group that has none (nothing
+        detectable seen from there).
     ambiguous : bool
         The tree could not separate its attitude from others (the class was chosen by the
         edges without a decisive margin), and the verification kept that attitude.
@@ -437,8 +439,8 @@ def read_region(model, regions, label, brothers, *, workers=None, mode="sweep"):
     seen = [(int(b), regions.depth_pixels(b)) for b in explained_labels
             if b > 0 and b != label]
     ours = [b for b, p in seen if len(p) and np.isin(p, v["agreeing_pixels"]).mean() >= 0.5]
-    return Detection(model.part.name, T, float(v["score"]), int(label), int(final),
-                     bool(ambiguous and final == attitude),
+    same = model.tree.attitude_key(final) == model.tree.attitude_key(attitude)  # twins are one attitude
+    return Detection(model.part.name, T, float(v["score"]), int(label), int(final), bool(ambiguous and same),
                      trace, (int(label),) + tuple(ours), int(attitude))
 
 
@@ -446,8 +448,11 @@ def shown_attitude(model, T_cam_obj):
     """The shape group (index) the part at ``T_cam_obj`` shows the camera: the attitude a
     detection reports, the one its pose is in (a hypothesis from one attitude's work region
     can be fitted into a neighbouring one)."""
-    (group,) = model.tree.groups_seen(T_cam_obj[:3, :3], T_cam_obj[:3, 3])
-    return int(group)
+    seen = model.tree.groups_seen(T_cam_obj[:3, :3], T_cam_obj[:3, 3])
+    if len(seen) != 1:
+        raise InputError(f"tree: {len(seen)} shape groups hold the viewer direction of a pose; expected every dome "
+                         "direction in one group (a malformed tree file)")
+    return int(next(iter(seen)))
 
 
 def brothers_of(regions, label, candidates, diameter, *, count=BROTHERS):

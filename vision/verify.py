@@ -118,22 +118,25 @@ def _distinct_poses(poses, *, symmetries=None, degrees=3.0, metres=0.003):
 
 def _face(model, r):
     """``(axes (2, 3), lo (2,), hi (2,))``: the face of planar work region ``r`` on the model's
-    samples, its principal axes in its plane (object frame) and its extent along them about
-    ``r.centre``; None for a curved region or too few samples."""
+    dense samples, its principal axes in its plane (object frame, about the face's centroid) and
+    its extent along them from ``r.centre``; None for a curved region, or where too few samples
+    lie on its plane (a region whose centre is off every face, as some of knob_plate's are)."""
     cache = model.__dict__.setdefault("_faces", {})
-    if id(r) not in cache:
-        P, N = model.points, model.normals
+    hit = cache.get(id(r))
+    if hit is None or hit[0] is not r:  # keyed by identity; the region is kept so its id is not reused
+        P, N = model.dense_points, model.dense_normals
         on = (N @ r.normal >= np.cos(np.radians(FACE_DEG))) & (np.abs((P - r.centre) @ r.normal) <= FACE_M)
-        if r.curved or on.sum() < 10:
-            cache[id(r)] = None
-        else:
+        face = None
+        if not r.curved and on.sum() >= 10:
             Q = P[on] - r.centre
             Q -= np.outer(Q @ r.normal, r.normal)
-            _, vecs = np.linalg.eigh(Q.T @ Q)
+            C = Q - Q.mean(axis=0)
+            _, vecs = np.linalg.eigh(C.T @ C)
             axes = vecs[:, [2, 1]].T  # the major, then the minor axis in the plane
             proj = Q @ axes.T
-            cache[id(r)] = (axes, proj.min(axis=0), proj.max(axis=0))
-    return cache[id(r)]
+            face = (axes, proj.min(axis=0), proj.max(axis=0))
+        hit = cache[id(r)] = (r, face)
+    return hit[1]
 
 
 def _slides(model, r, R, points):
@@ -150,6 +153,14 @@ def _slides(model, r, R, points):
     # the region's centre lies between lo - below and hi - above along the axis
     ends = [v for v in (lo[0] - below, hi[0] - above) if abs(v) >= SLIDE_MIN_M]
     return [v * axes[0] for v in ends] if (hi[0] - above) - (lo[0] - below) >= SLIDE_MIN_M else []
+
+
+def slid(T_cam_obj, offset):
+    """``T_cam_obj`` moved so that the camera-frame point its object point ``p`` showed, its
+    object point ``p + offset`` shows: the part slid by ``-offset`` along itself."""
+    S = np.array(T_cam_obj, dtype=np.float64)
+    S[:3, 3] -= S[:3, :3] @ np.asarray(offset, dtype=np.float64)
+    return S
 
 
 def hypotheses(model, view, first, attitude, mode, points=None):
@@ -181,10 +192,7 @@ def hypotheses(model, view, first, attitude, mode, points=None):
                 for angle, R in zip(angles, Rs):
                     T = pose(Interpretation(r, R, angle, "sweep"), view)
                     hyps.append((T, a, "sweep"))
-                    for o in _slides(model, r, R, points):  # the region's centre elsewhere on the face
-                        S = T.copy()
-                        S[:3, 3] -= R @ o
-                        hyps.append((S, a, "slide"))
+                    hyps += [(slid(T, o), a, "slide") for o in _slides(model, r, R, points)]
     keep = _distinct_poses([h[0] for h in hyps], symmetries=model.repeats)
     return [hyps[k] for k in keep], attitudes
 

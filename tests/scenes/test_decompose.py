@@ -1,6 +1,7 @@
 """Convex decomposition: cached on disk, and holes stay open."""
 
 import numpy as np
+import pytest
 import scipy.spatial
 
 from scenes import decompose
@@ -36,7 +37,11 @@ def test_decomposition_is_cached_and_read_back(tmp_path, holed_block, monkeypatc
     assert path.read_bytes() == first
     hulls = decompose.read_hulls(path)
     assert 1 < len(hulls) <= 12
-    assert first == (decompose.SHIPPED / path.name).read_bytes()  # what ships is what CoACD makes here
+    # what ships is what CoACD makes (bytes may differ by platform: the hulls, their volume)
+    shipped = decompose.read_hulls(decompose.SHIPPED / path.name)
+    assert len(shipped) == len(hulls)
+    volume = [sum(scipy.spatial.ConvexHull(v).volume for v, _ in h) for h in (hulls, shipped)]
+    assert volume[1] == pytest.approx(volume[0], rel=0.02)
 
 
 def test_every_builtin_part_ships_its_decomposition(tmp_path, monkeypatch):

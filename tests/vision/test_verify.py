@@ -232,8 +232,7 @@ def test_a_fragment_of_a_face_is_slid_to_either_end_of_it():
 
     mesh = trimesh.creation.box(extents=(0.060, 0.020, 0.010))
     points, normals = surface_samples(mesh, 40000, seed=1)
-    model = SimpleNamespace(points=points, normals=normals)
-    top = SimpleNamespace(normal=np.array([0.0, 0.0, 1.0]), centre=np.array([0.0, 0.0, 0.005]), curved=False)
+    model = SimpleNamespace(dense_points=points, dense_normals=normals)
     R = axis_angle_matrix(np.array([0.0, 0.0, 1.0]), 0.3)
     t = np.array([0.01, -0.02, 0.4])
     rng = np.random.default_rng(3)
@@ -242,12 +241,40 @@ def test_a_fragment_of_a_face_is_slid_to_either_end_of_it():
         p = np.column_stack([rng.uniform(x0, x1, 2000), rng.uniform(-0.01, 0.01, 2000), np.full(2000, 0.005)])
         return p @ R.T + t
 
-    # the right third seen: its centre is 20 mm from the face's, at either end of the major axis
-    offsets = _slides(model, top, R, seen(0.010, 0.030))
-    assert len(offsets) == 2
-    ends = sorted(float(o @ [1.0, 0.0, 0.0]) for o in offsets)
-    assert np.allclose(ends, [-0.020, 0.020], atol=0.001)
-    assert all(abs(o[1]) < 1e-3 and abs(o[2]) < 1e-9 for o in offsets)  # along the face, on its major axis
+    def top(x):  # the top face's work region, its centre (what the attitude saw of the face) at x
+        return SimpleNamespace(normal=np.array([0.0, 0.0, 1.0]), centre=np.array([x, 0.0, 0.005]), curved=False)
+
+    # the right third seen, x in [10, 30] mm: its centre may lie 20 mm either side of the face's
+    for centre, ends in ((0.0, [-0.020, 0.020]), (0.010, [-0.030, 0.010])):
+        offsets = _slides(model, top(centre), R, seen(0.010, 0.030))
+        assert len(offsets) == 2
+        assert np.allclose(sorted(float(o[0]) for o in offsets), ends, atol=0.001)
+        assert all(abs(o[1]) < 1e-3 and abs(o[2]) < 1e-9 for o in offsets)  # along the face's major axis
+        # the slide puts the region's centre (on the work region's centre at the unslid pose) on the
+        # object point it shows: one of the two ends is the truth, x = 20 mm
+        assert min(np.linalg.norm(top(centre).centre + o - [0.020, 0.0, 0.005]) for o in offsets) < 0.001
     # the whole face seen fills it: nothing to slide; a curved region is never slid
-    assert _slides(model, top, R, seen(-0.030, 0.030)) == []
-    assert _slides(model, SimpleNamespace(**{**vars(top), "curved": True}), R, seen(0.010, 0.030)) == []
+    assert _slides(model, top(0.0), R, seen(-0.030, 0.030)) == []
+    assert _slides(model, SimpleNamespace(**{**vars(top(0.0)), "curved": True}), R, seen(0.010, 0.030)) == []
+
+
+def test_a_sweep_hypothesis_slid_along_the_face_shows_the_fragment_where_it_is():
+    from vision.interpretation import Interpretation, pose
+    from vision.verify import _slides, slid
+
+    mesh = trimesh.creation.box(extents=(0.060, 0.020, 0.010))
+    points, normals = surface_samples(mesh, 40000, seed=1)
+    model = SimpleNamespace(dense_points=points, dense_normals=normals)
+    R = axis_angle_matrix(np.array([0.0, 0.0, 1.0]), 0.3)
+    truth = make_transform(R, [0.01, -0.02, 0.4])
+    fragment = np.column_stack([np.linspace(0.010, 0.030, 50).repeat(20), np.tile(np.linspace(-0.010, 0.010, 20), 50),
+                                np.full(1000, 0.005)])  # object frame: the right third of the top face, to its end
+    seen = fragment @ R.T + truth[:3, 3]
+    # the work region off the face's centre (the attitude saw part of the face), so that the two slides
+    # differ from their mirror images: a slide the wrong way misses
+    region = SimpleNamespace(normal=np.array([0.0, 0.0, 1.0]), centre=np.array([0.010, 0.0, 0.005]), curved=False)
+    T = pose(Interpretation(region, R, 0.0, "sweep"), SimpleNamespace(centre=seen.mean(axis=0)))
+    assert np.linalg.norm(T[:3, 3] - truth[:3, 3]) > 0.008  # the unslid pose puts the work region on the fragment
+    moved = [slid(T, o) for o in _slides(model, region, R, seen)]  # as vision.verify.hypotheses slides it
+    assert min(np.linalg.norm(S[:3, 3] - truth[:3, 3]) for S in moved) < 0.001
+    assert all(np.allclose(S[:3, :3], R) for S in moved)
