@@ -202,4 +202,5 @@ if __name__ == "__main__":
 
     if sys.argv[1:] != ["--ship"]:
         sys.exit("usage: python -m scenes.decompose --ship")
-    print("\n".join(ship()))
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    log.info("shipped in %s: %s", SHIPPED, ", ".join(ship()))
