@@ -144,7 +144,7 @@ def compile_trees(env, *, progress=None):
 
 
 def prism_mesh(prism):
-    """``trimesh.Trimesh``: a world-model obstacle (``vision.recognize.obstacles``) as a solid."""
+    """``trimesh.Trimesh``: a world-model obstacle (``vision.world_model.obstacles``) as a solid."""
     xy = np.asarray(prism["footprint_xy"], dtype=np.float64)
     z0, z1 = float(prism["z_min"]), max(float(prism["z_max"]), float(prism["z_min"]) + 1e-4)
     return trimesh.convex.convex_hull(np.vstack([np.c_[xy, np.full(len(xy), z0)], np.c_[xy, np.full(len(xy), z1)]]))

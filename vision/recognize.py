@@ -45,9 +45,9 @@ Regions on the bin (its floor and walls, known from the calibration) are set asi
 Regions that a well-verified detection explains are not tried again, and detections of one
 part from several of its regions are merged: the best scored is kept (:func:`suppress`).
 
-The world model for grasping (:func:`obstacles`): the regions around a detection that its part
-does not explain, each as the paper's dodecagonal prism from the bin floor to its top, in the
-world frame.
+The world model for grasping (:func:`vision.world_model.obstacles`): the regions around a
+detection that its part does not explain, each as the paper's dodecagonal prism from the bin
+floor to its top, in the world frame.
 """
 
 import logging
@@ -64,6 +64,7 @@ from vision.interpretation import (WorkRegion, attitude_scores, best_group, dete
 from vision.depth_check import VERIFY_POINTS, DepthCheck
 from vision.verify import SWEEP_DEG, VERIFY_MODES, explained, refine, verify
 from vision.workers import Workers, processes
+from vision.world_model import obstacles
 
 log = logging.getLogger(__name__)
 
@@ -155,7 +156,7 @@ class Recognition:
     bin_regions : tuple of int
         Regions set aside as the bin.
     obstacles : dict of int -> list of dict
-        Per detection (its index), the world model's prisms (:func:`obstacles`).
+        Per detection (its index), the world model's prisms (:func:`vision.world_model.obstacles`).
     seconds : float
     """
 
@@ -489,37 +490,6 @@ def suppress(detections, diameter, vertices, symmetries, *, reach=0.2):
         else:
             kept.append(d)
     return kept, merged
-
-
-def obstacles(detection, regions, candidates, diameter, *, sides=12):
-    """The world model around ``detection``: each region of ``candidates`` within the part's
-    ``diameter`` of it that it does not explain, as a prism with a regular ``sides``-gon
-    footprint (the paper's dodecagonal prism) enclosing the region's points seen from above,
-    from the bin floor (z = 0) to their top (the 95th percentile of their heights: the stereo
-    depth has outliers), world frame, metres."""
-    T = regions.camera.T_world_cam
-    centre = (T @ detection.T_cam_obj)[:3, 3]
-    out = []
-    for k in candidates:
-        if k in detection.regions:
-            continue
-        p = regions.points(k, limit=500)
-        if not len(p):
-            continue
-        w = p @ T[:3, :3].T + T[:3, 3]
-        if np.linalg.norm(w.mean(axis=0)[:2] - centre[:2]) > diameter:
-            continue
-        xy = w[:, :2]
-        mid = (xy.max(axis=0) + xy.min(axis=0)) / 2
-        angles = np.arange(sides) * 2 * np.pi / sides
-        u = np.stack([np.cos(angles), np.sin(angles)], axis=1)
-        # a regular polygon whose every side's line lies beyond all the points: apothem = max projection
-        apothem = float(((xy - mid) @ u.T).max())
-        radius = apothem / np.cos(np.pi / sides)
-        corners = mid + radius * np.stack([np.cos(angles + np.pi / sides), np.sin(angles + np.pi / sides)], axis=1)
-        out.append({"region": int(k), "footprint_xy": corners.tolist(), "z_min": 0.0,
-                    "z_max": float(np.percentile(w[:, 2], 95))})
-    return out
 
 
 def candidate_regions(regions, tree, part, bin_spec):

@@ -251,7 +251,8 @@ def test_obstacles_are_dodecagonal_prisms_around_the_neighbours_points():
     from types import SimpleNamespace
 
     from sim.rig import Camera, intrinsics, look_at
-    from vision.recognize import Detection, SceneRegions, obstacles
+    from vision.recognize import Detection, SceneRegions
+    from vision.world_model import obstacles
 
     K = intrinsics(160, 120, 30.0)
     cam = Camera("c", 160, 120, K, look_at((0.0, 0.0, 0.8), (0.0, 0.0, 0.0)))

@@ -1,0 +1,36 @@
+"""The world model around a detection, for grasping (the paper's "Applying the interpretation
+tree": neighbouring regions modelled as dodecagonal prisms): :func:`obstacles`, used by
+:func:`vision.recognize.recognize` and read by the vision policy's collision check."""
+
+import numpy as np
+
+
+def obstacles(detection, regions, candidates, diameter, *, sides=12):
+    """The world model around ``detection``: each region of ``candidates`` within the part's
+    ``diameter`` of it that it does not explain, as a prism with a regular ``sides``-gon
+    footprint (the paper's dodecagonal prism) enclosing the region's points seen from above,
+    from the bin floor (z = 0) to their top (the 95th percentile of their heights: the stereo
+    depth has outliers), world frame, metres."""
+    T = regions.camera.T_world_cam
+    centre = (T @ detection.T_cam_obj)[:3, 3]
+    out = []
+    for k in candidates:
+        if k in detection.regions:
+            continue
+        p = regions.points(k, limit=500)
+        if not len(p):
+            continue
+        w = p @ T[:3, :3].T + T[:3, 3]
+        if np.linalg.norm(w.mean(axis=0)[:2] - centre[:2]) > diameter:
+            continue
+        xy = w[:, :2]
+        mid = (xy.max(axis=0) + xy.min(axis=0)) / 2
+        angles = np.arange(sides) * 2 * np.pi / sides
+        u = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        # a regular polygon whose every side's line lies beyond all the points: apothem = max projection
+        apothem = float(((xy - mid) @ u.T).max())
+        radius = apothem / np.cos(np.pi / sides)
+        corners = mid + radius * np.stack([np.cos(angles + np.pi / sides), np.sin(angles + np.pi / sides)], axis=1)
+        out.append({"region": int(k), "footprint_xy": corners.tolist(), "z_min": 0.0,
+                    "z_max": float(np.percentile(w[:, 2], 95))})
+    return out
