@@ -4,9 +4,16 @@ stereo depth map and the needle map (:meth:`DepthCheck.score`), the fit of a pos
 (:meth:`DepthCheck.fit`, a projective point-to-plane ICP pulled onto the measured normals),
 its predicted edges (:meth:`DepthCheck.predicted_edges`) and the image shift that lays them on
 the edge map (:meth:`DepthCheck.edge_shift`: the position along a face, which the depth cannot
-give); the first stage's shift and check from one prediction (:meth:`DepthCheck.placed`), and
-a fit followed by the edges (:meth:`DepthCheck.fit_and_check`). :mod:`vision.verify` chooses
-among a region's hypotheses with it.
+give); the first stage's shift and check from one prediction (:meth:`DepthCheck.placed`, and
+:meth:`DepthCheck.placed_many` for many poses at once: the same answers), and a fit followed
+by the edges (:meth:`DepthCheck.fit_and_check`). :mod:`vision.verify` chooses among a region's
+hypotheses with it.
+
+The first stage is most of a scene's recognition time (hundreds of hypotheses a region), and
+its cost is the traffic through memory of the samples' projections, not numpy's cost per call:
+so :meth:`DepthCheck.placed_many` projects :data:`BATCH` poses in one product, z-buffers them
+side by side and predicts their edges as tiles of one image (1.5-2x faster than one pose at a
+time, measured in DEVELOPERS).
 """
 
 import numpy as np
@@ -31,6 +38,7 @@ EDGE_CREASE_DEG = 30.0  # predicted neighbours whose normals differ by more make
 EDGE_STEP_M = 0.004  # ... or whose depths differ by more
 EDGE_REACH_PX = 32  # the edge shift's reach each way, pixels
 FIT_EDGE_REACH_PX = 8  # ... after a fit
+BATCH = 32  # poses the first stage predicts together (numpy's cost per call shared; ~20 MB a batch)
 
 
 def _damped_step(A, b, T):
@@ -86,9 +94,10 @@ class DepthCheck:
         self.normals_half = nb / np.maximum(length, 1e-9)[:, None]
         self.points, self.point_normals = model.dense_points, model.dense_normals
         self.offsets = np.einsum("ij,ij->i", self.points, self.point_normals)  # n . p, object frame
-        # per sampling step (1: every sample, 4: the coarse quarter): samples and normals side by side,
-        # their normals and n . p, contiguous
-        self._samples = {step: (np.ascontiguousarray(np.hstack([self.points, self.point_normals])[::step]),
+        # per sampling step (1: every sample, 4: the coarse quarter): the samples with a column of ones
+        # (p, 1: one product projects them), their normals and n . p, contiguous
+        ones = np.ones((len(self.points), 1))
+        self._samples = {step: (np.ascontiguousarray(np.hstack([self.points, ones])[::step]),
                                 np.ascontiguousarray(self.point_normals[::step]), self.offsets[::step].copy())
                          for step in (1, 4)}
         self.near_edge = None
@@ -109,40 +118,66 @@ class DepthCheck:
         more than :data:`EDGE_STEP_M`), less those a nearer measured surface hides; and the
         median predicted z of those edges, metres. None when the part is out of sight.
         ``prediction``: ``self.predict(T, coarse=True, half=True)`` when already made."""
+        return self._edges_of([self.predict(T, coarse=True, half=True) if prediction is None else prediction])[0]
+
+    def _edges_of(self, predictions):
+        """:meth:`predicted_edges` of each of ``predictions`` (halved, coarse), worked out together:
+        each prediction's window (its pixels' bounding box and a pixel round it) is a tile of one
+        image, a row of nothing between two, so that every operation, neighbours included, sees
+        in a tile what it would see in the window alone."""
         import cv2
 
-        pix, z, n = self.predict(T, coarse=True, half=True) if prediction is None else prediction
-        if len(pix) < 20:
-            return None
+        out = [None] * len(predictions)
+        live = [k for k, p in enumerate(predictions) if len(p[0]) >= 20]
+        if not live:
+            return out
         h, w = self.shape_half
+        sizes = np.array([len(predictions[k][0]) for k in live])
+        tile = np.repeat(np.arange(len(live)), sizes)
+        pix = np.concatenate([predictions[k][0] for k in live])
+        z = np.concatenate([predictions[k][1] for k in live])
+        n = np.concatenate([predictions[k][2] for k in live])
         v, u = np.divmod(pix, w)
-        top, left = int(v.min()) - 1, int(u.min()) - 1
-        hh, ww = int(v.max()) - top + 2, int(u.max()) - left + 2
-        mask = np.zeros((hh, ww), dtype=np.uint8)
-        mask[v - top, u - left] = 1
+        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        top, left = np.minimum.reduceat(v, starts) - 1, np.minimum.reduceat(u, starts) - 1
+        hh, ww = np.maximum.reduceat(v, starts) - top + 2, np.maximum.reduceat(u, starts) - left + 2
+        row0 = np.concatenate([[0], np.cumsum(hh + 1)[:-1]])  # each tile's first row; a row of nothing after it
+        height, width = int(row0[-1] + hh[-1]), int(ww.max())
+        rows, cols = row0[tile] + v - top[tile], u - left[tile]
+        mask = np.zeros((height, width), dtype=np.uint8)
+        mask[rows, cols] = 1
         mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT,
                                 borderValue=0)  # the samples' gaps
         edge = (mask > 0) & (cv2.erode(mask, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT,
                                        borderValue=0) == 0)
-        Z = np.full((hh, ww), np.nan)
-        N = np.zeros((hh, ww, 3))
-        Z[v - top, u - left], N[v - top, u - left] = z, n
+        Z = np.full((height, width), np.nan)
+        N = np.zeros((3, height, width))  # the normals' components as planes: contiguous products below
+        Z[rows, cols] = z
+        N[:, rows, cols] = n.T
         # a pixel no front sample fell in shows a face behind: most of its neighbours are nearer
-        Zf = np.where(np.isfinite(Z), Z, np.inf)
-        pad = np.pad(Zf, 1, constant_values=np.inf)
-        nearer = sum((pad[1 + a:1 + a + hh, 1 + b:1 + b + ww] < Zf - EDGE_STEP_M).astype(np.int8)
-                     for a in (-1, 0, 1) for b in (-1, 0, 1) if a or b)
+        pad = np.full((height + 2, width + 2), np.inf)
+        pad[1:-1, 1:-1][rows, cols] = z
+        limit = pad[1:-1, 1:-1] - EDGE_STEP_M
+        nearer = np.zeros((height, width), dtype=np.int8)
+        for a in (0, 1, 2):
+            for b in (0, 1, 2):
+                if a != 1 or b != 1:
+                    nearer += pad[a:a + height, b:b + width] < limit
         Z[nearer >= 5] = np.nan
         cos = np.cos(np.radians(EDGE_CREASE_DEG))
         for dv, du in ((0, 1), (1, 0)):
-            a, b = (slice(0, hh - dv), slice(0, ww - du)), (slice(dv, hh), slice(du, ww))
+            a, b = (slice(0, height - dv), slice(0, width - du)), (slice(dv, height), slice(du, width))
+            dot = N[0][a] * N[0][b] + N[1][a] * N[1][b] + N[2][a] * N[2][b]
             with np.errstate(invalid="ignore"):
-                crease = ((N[a] * N[b]).sum(axis=-1) < cos) | (np.abs(Z[a] - Z[b]) > EDGE_STEP_M)
+                crease = (dot < cos) | (np.abs(Z[a] - Z[b]) > EDGE_STEP_M)
             crease &= np.isfinite(Z[a]) & np.isfinite(Z[b])
             edge[a] |= crease
         # what the scene hides (a nearer measured surface) predicts no edge
+        owner = np.repeat(np.arange(len(live)), hh + 1)[:height]  # the tile of each row
         rows, cols = np.nonzero(edge)
-        zm = self.depth_half[np.clip(rows + top, 0, h - 1), np.clip(cols + left, 0, w - 1)]
+        t = owner[rows]
+        zm = self.depth_half.ravel()[np.clip(rows - row0[t] + top[t], 0, h - 1) * w
+                                     + np.clip(cols + left[t], 0, w - 1)]
         zp = Z[rows, cols]
         gap = ~np.isfinite(zp)  # an outline pixel the closing added: the nearest depth around it
         zp[gap] = cv2.erode(np.where(np.isfinite(Z), Z, np.inf).astype(np.float32), np.ones((3, 3), np.uint8),
@@ -150,9 +185,13 @@ class DepthCheck:
         with np.errstate(invalid="ignore"):
             hidden = zm < zp - VERIFY_DEPTH_M
         edge[rows[hidden], cols[hidden]] = False
-        kept = edge[rows, cols] & np.isfinite(zp)
-        depth = float(np.median(zp[kept])) if kept.any() else float(np.nanmedian(z))
-        return top, left, edge.astype(np.float32), depth
+        kept = ~hidden & np.isfinite(zp)
+        bounds = np.searchsorted(t, np.arange(len(live) + 1))
+        for j, k in enumerate(live):
+            near = zp[bounds[j]:bounds[j + 1]][kept[bounds[j]:bounds[j + 1]]]
+            depth = _median(near) if len(near) else float(np.nanmedian(predictions[k][1]))
+            out[k] = (int(top[j]), int(left[j]), edge[row0[j]:row0[j] + hh[j], :ww[j]].astype(np.float32), depth)
+        return out
 
     def edge_shift(self, T, *, reach_px=EDGE_REACH_PX):
         """``(T, support)``: ``T`` moved parallel to the image plane by the pixel shift, within
@@ -166,11 +205,14 @@ class DepthCheck:
 
     def _shift(self, T, reach_px, prediction):
         """``(T, support, (dv, du))``: :meth:`edge_shift`, and the shift in halved pixels."""
-        import cv2
-
         if self.near_edge is None:  # no edge map: the depth check decides alone
             return T, 1.0, (0, 0)
-        pred = self.predicted_edges(T, prediction=prediction)
+        return self._shift_by(T, reach_px, self.predicted_edges(T, prediction=prediction))
+
+    def _shift_by(self, T, reach_px, pred):
+        """:meth:`_shift` from the predicted edges ``pred`` (:meth:`predicted_edges`'s)."""
+        import cv2
+
         if pred is None:
             return T, 0.0, (0, 0)
         top, left, tmpl, depth = pred
@@ -215,49 +257,90 @@ class DepthCheck:
         depths and normals as they were and moves its pixels by the shift (exactly at the edges'
         median depth, by the ratio of the depths elsewhere: nearly so for a part a few
         centimetres deep at most of a metre)."""
-        prediction = self.predict(T, coarse=True, half=True)
-        moved, support, (dv, du) = self._shift(T, EDGE_REACH_PX, prediction)
-        if support <= 0.0:
-            return moved, support, 0.0
-        pix, z, n = prediction
+        return self.placed_many([T], region_half)[0]
+
+    def placed_many(self, poses, region_half):
+        """``[placed(T, region_half) for T in poses]``, worked out :data:`BATCH` poses at a time
+        (the same answers, in a fraction of the time)."""
+        poses = np.asarray(poses, dtype=np.float64).reshape(-1, 4, 4)
+        out = []
+        for k in range(0, len(poses), BATCH):
+            out += self._placed_block(poses[k:k + BATCH], region_half)
+        return out
+
+    def _placed_block(self, poses, region_half):
         h, w = self.shape_half
-        v, u = np.divmod(pix, w)
-        v, u = v + dv, u + du
-        inside = (v >= 0) & (v < h) & (u >= 0) & (u < w)  # as a prediction at the moved pose: in the image
-        base, _, _, covered = self._tally(v[inside] * w + u[inside], z[inside], n[inside], region_half, coarse=True,
-                                          half=True)
-        return moved, support, float(max(base, 0.0) * covered)
+        predictions = self._predict_block(poses, coarse=True, half=True)
+        edges = self._edges_of(predictions) if self.near_edge is not None else [None] * len(poses)
+        out, moved_pixels = [], []  # per pose: [T, support, score]; its prediction's pixels moved by the shift
+        for T, (pix, z, n), pred in zip(poses, predictions, edges):
+            moved, support, (dv, du) = ((T, 1.0, (0, 0)) if self.near_edge is None else  # no edge map
+                                        self._shift_by(T, EDGE_REACH_PX, pred))
+            out.append([moved, support, 0.0])
+            if support <= 0.0:
+                moved_pixels.append((pix[:0], z[:0], n[:0]))
+                continue
+            v, u = np.divmod(pix, w)
+            v, u = v + dv, u + du
+            inside = (v >= 0) & (v < h) & (u >= 0) & (u < w)  # as a prediction at the moved pose: in the image
+            moved_pixels.append((v[inside] * w + u[inside], z[inside], n[inside]))
+        sizes = np.array([len(m[0]) for m in moved_pixels])
+        if not sizes.sum():
+            return [tuple(o) for o in out]
+        which = np.repeat(np.arange(len(poses)), sizes)
+        pix, z, n = (np.concatenate([m[j] for m in moved_pixels]) for j in range(3))
+        agree, contra = self._compare(pix, z, n, coarse=True, half=True)
+        in_region = np.zeros(h * w, dtype=bool)
+        in_region[region_half] = True
+        agreeing, contradicting, covering = (np.bincount(which[m], minlength=len(poses))
+                                             for m in (agree, contra, agree & in_region[pix]))
+        for k in np.flatnonzero(sizes):
+            base = (int(agreeing[k]) - VERIFY_CONTRADICTION * int(contradicting[k])) / int(sizes[k])
+            covered = float(covering[k] / len(region_half)) if len(region_half) else 0.0
+            out[k][2] = float(max(base, 0.0) * covered)
+        return [tuple(o) for o in out]
 
     def predict(self, T, *, coarse=False, half=False):
         """``(pixels, z, normals)``: the predicted depth map at pose ``T`` (flat pixel indices);
         ``half``: on the image halved in each direction (:attr:`K_half`, :attr:`shape_half`)."""
-        pn, normals, offsets = self._samples[4 if coarse else 1]
-        R, t = T[:3, :3], T[:3, 3]
+        return self._predict_block(np.asarray(T, dtype=np.float64)[None], coarse=coarse, half=half)[0]
+
+    def _predict_block(self, poses, *, coarse, half):
+        """:meth:`predict` at each of ``poses`` ((B, 4, 4)), in one pass: the z-buffer of each
+        pose's pixels, laid side by side."""
+        points, normals, offsets = self._samples[4 if coarse else 1]
+        R, t = poses[:, :3, :3], poses[:, :3, 3]
         K, (h, w) = (self.K_half, self.shape_half) if half else (self.K, self.shape)
-        # a sample faces the camera (at the origin) when (R n) . (R p + t) = n . p + n . R^T t < 0
-        facing = pn[offsets + normals @ (R.T @ t) < 0]
-        M = np.zeros((6, 6))
-        M[:3, :3], M[3:, 3:] = (K @ R).T, R.T
-        out = facing @ M  # K R p and R n in one product, then K (R p + t): its third column is z
-        out[:, :3] += K @ t
-        z = out[:, 2]
+        M = np.empty((len(poses), 4, 3))
+        M[:, :3], M[:, 3] = (K @ R).transpose(0, 2, 1), t @ K.T
+        uvz = np.matmul(points, M)  # (B, N, 3): K (R p + t) of every sample (p, 1) at every pose
+        z = uvz[..., 2]
         with np.errstate(divide="ignore", invalid="ignore"):
-            u = np.rint(out[:, 0] / z)
-            v = np.rint(out[:, 1] / z)
-        inside = (z > 1e-3) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
-        out = out[inside]
-        pix, z = v[inside].astype(np.int64) * w + u[inside].astype(np.int64), out[:, 2]
-        if not len(pix):
-            return pix, z, out[:, 3:]
-        lo = int(pix.min())
-        nearest = np.full(int(pix.max()) - lo + 1, np.inf)
-        np.minimum.at(nearest, pix - lo, z)  # the z-buffer
-        won = np.flatnonzero(z == nearest[pix - lo])
-        which = np.full(len(nearest), -1)
-        which[pix[won] - lo] = won  # one sample per pixel (the last of exact ties), in pixel order
-        which = which[which >= 0]
-        out = out[which]
-        return pix[which], out[:, 2], out[:, 3:]
+            u = np.rint(uvz[..., 0] / z)
+            v = np.rint(uvz[..., 1] / z)
+        # a sample faces the camera (at the origin) when (R n) . (R p + t) = n . p + n . R^T t < 0
+        seen = np.einsum("bji,bj->bi", R, t) @ normals.T + offsets < 0
+        seen &= (z > 1e-3) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        flat = np.flatnonzero(seen)
+        pose, sample = np.divmod(flat, len(points))
+        z = z.ravel()[flat]
+        pix = v.ravel()[flat].astype(np.int64) * w + u.ravel()[flat].astype(np.int64)
+        if len(pix):
+            # the z-buffer: each pose's pixels from its least to its greatest, the poses one after another
+            starts = np.flatnonzero(np.r_[True, pose[1:] != pose[:-1]])
+            lo, hi = np.minimum.reduceat(pix, starts), np.maximum.reduceat(pix, starts)
+            base = np.concatenate([[0], np.cumsum(hi - lo + 1)[:-1]])
+            span = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, len(pix)]))
+            key = base[span] + pix - lo[span]
+            nearest = np.full(int(base[-1] + hi[-1] - lo[-1] + 1), np.inf)
+            np.minimum.at(nearest, key, z)
+            won = np.flatnonzero(z == nearest[key])
+            which = np.full(len(nearest), -1)
+            which[key[won]] = won  # one sample per pixel (the last of exact ties), in pixel order
+            which = which[which >= 0]
+            pose, sample, pix, z = pose[which], sample[which], pix[which], z[which]
+        bounds = np.searchsorted(pose, np.arange(len(poses) + 1))
+        return [(pix[a:b], z[a:b], normals[sample[a:b]] @ Rk.T) for a, b, Rk in zip(bounds[:-1], bounds[1:], R)]
 
     def score(self, T, region, *, coarse=False):
         """``dict``: the verification of pose ``T`` for the target ``region`` (flat pixel indices,
@@ -275,23 +358,29 @@ class DepthCheck:
         """``(base, agreeing, contradicting, covered)`` of a prediction (:meth:`predict`'s, on the
         full or the halved image): (agreeing less :data:`VERIFY_CONTRADICTION` times
         contradicting pixels) over the predicted ones, the agreeing pixels (flat indices), the
-        number contradicting, and the share of ``region``'s pixels agreeing (module tolerances,
-        times :data:`COARSE` when ``coarse``)."""
-        depth, normals, solved = ((self.depth_half.ravel(), self.normals_half, self.solved_half) if half else
-                                  (self.depth, self.normals, self.solved))
-        predicted = len(pix)
-        zm = depth[pix]
-        have = np.isfinite(zm)
-        pix, z, n, zm = pix[have], z[have], n[have], zm[have]
-        k = COARSE if coarse else 1.0
-        close = np.abs(zm - z) <= k * VERIFY_DEPTH_M
-        normal_ok = ~solved[pix] | ((normals[pix] * n).sum(axis=1) >= np.cos(np.radians(k * VERIFY_NORMAL_DEG)))
-        agree = close & normal_ok
-        contra = int(((zm > z + k * VERIFY_BEHIND_M) | (close & ~normal_ok)).sum())
-        hit = np.zeros(len(depth), dtype=bool)
+        number contradicting, and the share of ``region``'s pixels agreeing (:meth:`_compare`)."""
+        agree, contra = self._compare(pix, z, n, coarse=coarse, half=half)
+        contra = int(contra.sum())
+        hit = np.zeros(self.shape_half[0] * self.shape_half[1] if half else len(self.depth), dtype=bool)
         hit[pix[agree]] = True
         covered = float(hit[region].mean()) if len(region) else 0.0
-        return (int(agree.sum()) - VERIFY_CONTRADICTION * contra) / max(predicted, 1), pix[agree], contra, covered
+        return (int(agree.sum()) - VERIFY_CONTRADICTION * contra) / max(len(pix), 1), pix[agree], contra, covered
+
+    def _compare(self, pix, z, n, *, coarse, half):
+        """``(agree, contradict)``, per predicted pixel (flat ``pix``, depth ``z``, normal ``n``, on
+        the full or the halved image): the measured depth within :data:`VERIFY_DEPTH_M` and the
+        normal within :data:`VERIFY_NORMAL_DEG` where the needle map has one; the measured
+        surface :data:`VERIFY_BEHIND_M` farther, or as near with another normal (module
+        tolerances, times :data:`COARSE` when ``coarse``). No measured depth: neither."""
+        depth, normals, solved = ((self.depth_half.ravel(), self.normals_half, self.solved_half) if half else
+                                  (self.depth, self.normals, self.solved))
+        zm = depth[pix]
+        k = COARSE if coarse else 1.0
+        with np.errstate(invalid="ignore"):
+            close = np.abs(zm - z) <= k * VERIFY_DEPTH_M
+            behind = zm > z + k * VERIFY_BEHIND_M
+        normal_ok = ~solved[pix] | (np.einsum("ij,ij->i", normals[pix], n) >= np.cos(np.radians(k * VERIFY_NORMAL_DEG)))
+        return close & normal_ok, behind | (close & ~normal_ok)
 
     def checked(self, T, region, *, coarse=False):
         """:meth:`score`'s ``dict`` with the edge support where ``T`` lies
@@ -359,6 +448,16 @@ class DepthCheck:
         A = T0 if anchor is None else np.asarray(anchor, dtype=np.float64)
         moved = np.linalg.norm(T[:3, 3] - A[:3, 3])
         return T if moved <= FIT_MAX_SHIFT_M and _turn_deg(T, A) <= FIT_MAX_TURN_DEG else T0
+
+
+def _median(x):
+    """``float``: the median of the 1-D array ``x`` (not empty), as ``np.median`` gives it, by
+    a partition (``np.median``'s overhead is most of its time on a few hundred values)."""
+    k = len(x) // 2
+    if len(x) % 2:
+        return float(np.partition(x, k)[k])
+    part = np.partition(x, (k - 1, k))
+    return float((part[k - 1] + part[k]) / 2)
 
 
 def _skew(v):

@@ -143,16 +143,23 @@ def _slides(model, r, R, points):
     """Object-frame offsets of the point the observed region's centre falls on, from ``r``'s
     centre, along its face's major axis: where a fragment of the face (camera-frame
     ``points``) at turn ``R`` fits at either end of the face; [] when it fills the face."""
+    return _slides_of_turns(model, r, np.asarray(R)[None], points)[0]
+
+
+def _slides_of_turns(model, r, Rs, points):
+    """:func:`_slides` at each of the turns ``Rs`` ((K, 3, 3)), from one pass over the points."""
     face = _face(model, r)
     if face is None or points is None or len(points) < 10:
-        return []
+        return [[] for _ in Rs]
     axes, lo, hi = face
-    a = R @ axes[0]
-    x = (points - points.mean(axis=0)) @ a
-    below, above = float(np.percentile(x, 2)), float(np.percentile(x, 98))
-    # the region's centre lies between lo - below and hi - above along the axis
-    ends = [v for v in (lo[0] - below, hi[0] - above) if abs(v) >= SLIDE_MIN_M]
-    return [v * axes[0] for v in ends] if (hi[0] - above) - (lo[0] - below) >= SLIDE_MIN_M else []
+    x = (points - points.mean(axis=0)) @ (Rs @ axes[0]).T  # (P, K): along the face's major axis at each turn
+    below, above = np.percentile(x, [2, 98], axis=0)
+    out = []
+    for b, a in zip(below, above):
+        # the region's centre lies between lo - below and hi - above along the axis
+        ends = [v for v in (lo[0] - float(b), hi[0] - float(a)) if abs(v) >= SLIDE_MIN_M]
+        out.append([v * axes[0] for v in ends] if (hi[0] - float(a)) - (lo[0] - float(b)) >= SLIDE_MIN_M else [])
+    return out
 
 
 def slid(T_cam_obj, offset):
@@ -189,10 +196,10 @@ def hypotheses(model, view, first, attitude, mode, points=None):
                     Rs = attitudes_from_region(view.mean_normal, angles, r.normal, r.axis)
                 except InputError:
                     continue
-                for angle, R in zip(angles, Rs):
+                for angle, R, offsets in zip(angles, Rs, _slides_of_turns(model, r, Rs, points)):
                     T = pose(Interpretation(r, R, angle, "sweep"), view)
                     hyps.append((T, a, "sweep"))
-                    hyps += [(slid(T, o), a, "slide") for o in _slides(model, r, R, points)]
+                    hyps += [(slid(T, o), a, "slide") for o in offsets]
     keep = _distinct_poses([h[0] for h in hyps], symmetries=model.repeats)
     return [hyps[k] for k in keep], attitudes
 

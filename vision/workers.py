@@ -3,15 +3,19 @@ machine's cores.
 
 :class:`Workers` forks a pool once per scene, after the scene's
 :class:`vision.depth_check.DepthCheck` is built, so that each worker holds the check (its maps and
-CAD samples) without copying it; each call then sends only poses and pixel indices. Every
-hypothesis is worked on alone by the same code, so the answers do not depend on the number of
-workers (one worker, or a platform without ``fork``, runs the same functions in this process).
+CAD samples) without copying it; each call then sends only poses and pixel indices. A
+hypothesis's answer does not depend on the others worked on with it
+(:meth:`~vision.depth_check.DepthCheck.placed_many` gives each pose what it gives it alone), so
+the answers do not depend on the number of workers (one worker, or a platform without
+``fork``, runs the same functions in this process).
 """
 
 import multiprocessing
 import numbers
 import os
 from concurrent.futures import ProcessPoolExecutor
+
+from threadpoolctl import threadpool_limits
 
 from scenes.errors import InputError
 
@@ -44,6 +48,9 @@ def _fit_and_check(check, job):
 def _hold(check):
     global _CHECK
     _CHECK = check
+    # one BLAS thread a worker: the workers are one a core already, and BLAS's own threads on top of
+    # them made two workers slower than one (DEVELOPERS)
+    threadpool_limits(1)
 
 
 def _ready():
@@ -52,7 +59,7 @@ def _ready():
 
 def _placed(job):
     Ts, region_half = job
-    return [_CHECK.placed(T, region_half) for T in Ts]
+    return _CHECK.placed_many(Ts, region_half)
 
 
 def _fitted(job):
@@ -102,10 +109,10 @@ class Workers:
             self.pool = None
 
     def placed(self, poses, region_half):
-        """``[check.placed(T, region_half) for T in poses]``, over the workers in blocks."""
+        """``check.placed_many(poses, region_half)``, over the workers in blocks."""
         poses = list(poses)
         if self.pool is None or len(poses) < 2 * self.count:
-            return [self.check.placed(T, region_half) for T in poses]
+            return self.check.placed_many(poses, region_half)
         size = -(-len(poses) // (2 * self.count))
         blocks = [(poses[k:k + size], region_half) for k in range(0, len(poses), size)]
         return [r for block in self.pool.map(_placed, blocks) for r in block]

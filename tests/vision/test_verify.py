@@ -19,7 +19,7 @@ from scenes.errors import InputError
 from scenes.part import surface_samples
 from scenes.transforms import axis_angle_matrix, make_transform
 from sim.rig import intrinsics
-from vision.depth_check import DepthCheck
+from vision.depth_check import BATCH as BATCH_SIZE, DepthCheck, _median
 from vision.verify import _distinct_poses
 from vision.workers import Workers
 
@@ -179,6 +179,34 @@ def test_the_first_stage_puts_a_slid_box_back_and_checks_it_from_one_prediction(
     assert check.placed(_box_pose(0.012, -0.008, turn=1.2), region_half)[2] < 0.8 * score  # a wrong turn
 
 
+def test_poses_checked_together_get_the_answers_each_gets_alone():
+    # placed_many lays the poses' predictions side by side as tiles of one image: a tile must see
+    # nothing of its neighbours (edges, gaps, creases, hidden edges), whatever the batch holds
+    truth, check, region, region_half = _seen_box()
+    poses = [_box_pose(dx, dy, turn) for dx in (-0.02, -0.005, 0.015) for dy in (-0.01, 0.0, 0.008)
+             for turn in (0.3, 1.0, 2.2, 2.9)]
+    poses.insert(5, make_transform(np.eye(3), [0.0, 0.0, -0.5]))  # behind the camera: nothing predicted
+    poses.insert(9, _box_pose(0.2, 0.0))  # half out of the image
+    poses += [truth, _box_pose(0.0, 0.0, turn=0.3 + np.pi)]  # the truth and its half turn, side by side
+    together = check.placed_many(poses, region_half)
+    assert len(together) == len(poses) > BATCH_SIZE  # more than one batch
+    for T, (moved, support, score) in zip(poses, together):
+        alone = check.placed(T, region_half)
+        assert np.array_equal(moved, alone[0]) and (support, score) == alone[1:]
+    assert together[5][1:] == (0.0, 0.0) and together[-2][2] > 0.8
+    # and the predictions themselves
+    for T, (pix, z, n) in zip(poses, check._predict_block(np.array(poses), coarse=True, half=True)):
+        one = check.predict(T, coarse=True, half=True)
+        assert np.array_equal(pix, one[0]) and np.array_equal(z, one[1]) and np.array_equal(n, one[2])
+
+
+def test_the_median_by_partition_is_numpys():
+    rng = np.random.default_rng(5)
+    for m in (1, 2, 3, 10, 11, 400, 401):
+        x = rng.normal(size=m)
+        assert _median(x) == float(np.median(x))
+
+
 def test_a_fit_pulled_sideways_is_put_back_by_the_edges():
     truth = _box_pose()
     depth, edges = _seen(truth)
@@ -228,7 +256,7 @@ def test_a_worker_that_dies_fails_the_call_and_does_not_hang_it():
 
 
 def test_a_fragment_of_a_face_is_slid_to_either_end_of_it():
-    from vision.verify import _slides
+    from vision.verify import _slides, _slides_of_turns
 
     mesh = trimesh.creation.box(extents=(0.060, 0.020, 0.010))
     points, normals = surface_samples(mesh, 40000, seed=1)
@@ -253,6 +281,12 @@ def test_a_fragment_of_a_face_is_slid_to_either_end_of_it():
         # the slide puts the region's centre (on the work region's centre at the unslid pose) on the
         # object point it shows: one of the two ends is the truth, x = 20 mm
         assert min(np.linalg.norm(top(centre).centre + o - [0.020, 0.0, 0.005]) for o in offsets) < 0.001
+    # every turn at once gives what each gives alone
+    turns = np.stack([axis_angle_matrix(np.array([0.0, 0.0, 1.0]), a) for a in (0.3, 1.1, 2.0)])
+    fragment = seen(0.010, 0.030)
+    for offsets, one in zip(_slides_of_turns(model, top(0.010), turns, fragment), turns):
+        alone = _slides(model, top(0.010), one, fragment)
+        assert len(offsets) == len(alone) and all(np.allclose(a, b, atol=1e-12) for a, b in zip(offsets, alone))
     # the whole face seen fills it: nothing to slide; a curved region is never slid
     assert _slides(model, top(0.0), R, seen(-0.030, 0.030)) == []
     assert _slides(model, SimpleNamespace(**{**vars(top(0.0)), "curved": True}), R, seen(0.010, 0.030)) == []
