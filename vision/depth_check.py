@@ -12,8 +12,8 @@ hypotheses with it.
 The first stage is most of a scene's recognition time (hundreds of hypotheses a region), and
 its cost is the traffic through memory of the samples' projections, not numpy's cost per call:
 so :meth:`DepthCheck.placed_many` projects :data:`BATCH` poses in one product, z-buffers them
-side by side and predicts their edges as tiles of one image (1.5-2x faster than one pose at a
-time, measured in DEVELOPERS).
+side by side and predicts their edges as tiles of one image (2.3x faster per pose than one
+pose at a time on one core, measured in DEVELOPERS).
 """
 
 import numpy as np
@@ -38,7 +38,8 @@ EDGE_CREASE_DEG = 30.0  # predicted neighbours whose normals differ by more make
 EDGE_STEP_M = 0.004  # ... or whose depths differ by more
 EDGE_REACH_PX = 32  # the edge shift's reach each way, pixels
 FIT_EDGE_REACH_PX = 8  # ... after a fit
-BATCH = 32  # poses the first stage predicts together (numpy's cost per call shared; ~20 MB a batch)
+BATCH = 32  # poses the first stage predicts together (~20 MB a batch at the halved 320 x 240)
+EDGE_CANVAS_PX = 400_000  # a batch's edges are worked out in parts whose image of tiles stays under this (~40 MB)
 
 
 def _damped_step(A, b, T):
@@ -143,6 +144,11 @@ class DepthCheck:
         hh, ww = np.maximum.reduceat(v, starts) - top + 2, np.maximum.reduceat(u, starts) - left + 2
         row0 = np.concatenate([[0], np.cumsum(hh + 1)[:-1]])  # each tile's first row; a row of nothing after it
         height, width = int(row0[-1] + hh[-1]), int(ww.max())
+        if len(live) > 1 and height * width > EDGE_CANVAS_PX:  # near or large poses: in two parts
+            for part in (live[:len(live) // 2], live[len(live) // 2:]):
+                for k, e in zip(part, self._edges_of([predictions[k] for k in part])):
+                    out[k] = e
+            return out
         rows, cols = row0[tile] + v - top[tile], u - left[tile]
         mask = np.zeros((height, width), dtype=np.uint8)
         mask[rows, cols] = 1
@@ -261,7 +267,8 @@ class DepthCheck:
 
     def placed_many(self, poses, region_half):
         """``[placed(T, region_half) for T in poses]``, worked out :data:`BATCH` poses at a time
-        (the same answers, in a fraction of the time)."""
+        (the same answers, in a fraction of the time); ``region_half`` as :meth:`half_pixels`
+        gives it (sorted, no repeats)."""
         poses = np.asarray(poses, dtype=np.float64).reshape(-1, 4, 4)
         out = []
         for k in range(0, len(poses), BATCH):

@@ -50,7 +50,7 @@ def _hold(check):
     _CHECK = check
     # one BLAS thread a worker: the workers are one a core already, and BLAS's own threads on top of
     # them made two workers slower than one (DEVELOPERS)
-    threadpool_limits(1)
+    threadpool_limits(1, user_api="blas")
 
 
 def _ready():

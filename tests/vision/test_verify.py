@@ -3,11 +3,13 @@ the edge shift that puts a slid box back, the first stage's check from one predi
 followed by the edge shift, the same answers from one worker and from two, and the
 near-repeat filter of the hypotheses."""
 
+import json
 import multiprocessing
 import os
 import signal
 import time
 from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
 from types import SimpleNamespace
 
 import cv2
@@ -198,6 +200,45 @@ def test_poses_checked_together_get_the_answers_each_gets_alone():
     for T, (pix, z, n) in zip(poses, check._predict_block(np.array(poses), coarse=True, half=True)):
         one = check.predict(T, coarse=True, half=True)
         assert np.array_equal(pix, one[0]) and np.array_equal(z, one[1]) and np.array_equal(n, one[2])
+
+
+def _reference():
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "data" / "derive_first_stage_reference.py"
+    spec = importlib.util.spec_from_file_location("derive_first_stage_reference", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module, json.loads(path.with_name("first_stage_reference.json").read_text())
+
+
+@pytest.mark.parametrize("edges", ["edges", "no_edges"])
+def test_the_batched_first_stage_gives_what_one_pose_at_a_time_gave(edges, monkeypatch):
+    # known answers from the code before the batches (tests/data/derive_first_stage_reference.py):
+    # a ray-cast box with depth holes and a band without needles; poses behind the camera, too
+    # far to fill 20 pixels, half out of the image, near it; with and without an edge map
+    import vision.depth_check as dc
+
+    module, ref = _reference()
+    model, maps, camera, region = module.scene()
+    if edges == "no_edges":
+        maps = SimpleNamespace(**{**vars(maps), "edges": None})
+    check = DepthCheck(model, maps, camera)
+    half = check.half_pixels(region)
+    poses = [np.array(T) for T in ref["poses"]]
+
+    def agree(got):
+        for (moved, support, score), want in zip(got, ref[edges]):
+            assert np.allclose(moved, want["moved"], atol=1e-12)
+            assert support == pytest.approx(want["support"], abs=1e-12)
+            assert score == pytest.approx(want["score"], abs=1e-12)
+
+    agree(check.placed_many(poses, half))
+    if edges == "edges":  # the truth, and the poses slid and found back
+        assert sum(r["score"] > 0.5 for r in ref[edges]) >= 5
+    monkeypatch.setattr(dc, "EDGE_CANVAS_PX", 5000)  # every batch's edges in parts, down to one tile
+    agree(check.placed_many(poses, half))
+    assert check.placed_many([], half) == []
 
 
 def test_the_median_by_partition_is_numpys():
