@@ -46,6 +46,17 @@ def _int_at_least(minimum, what):
     return parse
 
 
+def _fraction(text):
+    """argparse type: a number from 0 to 1."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"{value:g} is not from 0 to 1")
+    return value
+
+
 def _density(text):
     try:
         value = float(text)
@@ -140,6 +151,9 @@ def build_parser():
                         "work region of every attitude turned about the region's normal (default: sweep)")
     p.add_argument("--workers", type=_int_at_least(1, "a positive integer"), default=None,
                    help="processes that verify the hypotheses (default: one per core; the poses do not depend on it)")
+    p.add_argument("--min-score", type=_fraction, default=None, metavar="SCORE",
+                   help="a verified pose scored lower is reported as a region not read, with its score (default: "
+                        "vision.recognize.MIN_SCORE, 0.05; 0 reports every region read)")
     p.add_argument("--out", required=True, metavar="POSES.json", help="poses file to write")
     p.set_defaults(func=cmd_recognize)
 

@@ -32,7 +32,7 @@ def cmd_recognize(args):
     maps = compute_maps(scene.images, scene.cameras, scene.lights, scene.recipe.bin)
     rec = recognize(maps, scene.cameras[0], tree, match[0], scene.recipe.bin, strategy=args.strategy,
                     limit=args.targets, verify_mode=args.verify,
-                    workers=args.workers)
+                    workers=args.workers, **({} if args.min_score is None else {"min_score": args.min_score}))
     doc = poses_document(rec, args.scene, scene, tree, maps.labels, strategy=args.strategy)
     doc["maps_seconds"] = time.perf_counter() - t0 - rec.seconds
     atomic_write_json(out, doc)

@@ -56,6 +56,10 @@ def test_drop_writes_recipe_poses_and_preview(tmp_path):
     (["pick", "--policy", "greedy"], "argument --policy: invalid choice: 'greedy'"),
     (["pick", "--bins", "0"], "argument --bins: 0 is not a positive integer"),
     (["pick", "--gripper", "magnet"], "argument --gripper: invalid choice: 'magnet'"),
+    (["recognize", "s", "--tree", "t.json", "--out", "p.json", "--min-score", "1.5"],
+     "argument --min-score: 1.5 is not from 0 to 1"),
+    (["recognize", "s", "--tree", "t.json", "--out", "p.json", "--min-score", "high"],
+     "argument --min-score: 'high' is not a number"),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, message):
     if args[0] in ("drop", "scene"):
@@ -66,6 +70,13 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, args, message):
     assert len(stderr.strip().splitlines()) == 1, stderr
     assert "Traceback" not in stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_recognize_help_gives_the_recognizers_own_minimum_score():
+    from vision.recognize import MIN_SCORE
+
+    code, stdout, _ = run("recognize", "--help")
+    assert code == 0 and f"vision.recognize.MIN_SCORE, {MIN_SCORE:g};" in " ".join(stdout.split())
 
 
 def test_drop_refuses_to_overwrite_a_foreign_folder(tmp_path):

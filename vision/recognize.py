@@ -40,7 +40,9 @@ region's points within ``INLIER_M`` of the fitted surface, halved for an ambiguo
 region, its attitude (the shape group its final pose shows the camera, :func:`shown_attitude`;
 the tree's classification is kept beside it), and its trace: every node passed with its rule,
 value and threshold, the candidates, the choice and the verification. A region that cannot be
-read is reported with its reason.
+read is reported with its reason; so is one whose best verified pose the maps barely support
+(a score under ``min_score``, default :data:`MIN_SCORE`; measured in DEVELOPERS: none of 34
+such detections on 12 scenes was correct).
 Regions on the bin (its floor and walls, known from the calibration) are set aside first.
 Regions that a well-verified detection explains are not tried again, and detections of one
 part from several of its regions are merged: the best scored is kept (:func:`suppress`).
@@ -80,6 +82,7 @@ REGION_POINTS = 1500  # region points used by the fit (evenly subsampled)
 MODEL_POINTS = 4000  # CAD surface samples for the fit
 AMBIGUOUS_PENALTY = 0.5  # without verification, an ambiguous class halves the confidence
 CONSUME_SCORE = 0.3  # a detection this well verified takes the regions it explains off the targets
+MIN_SCORE = 0.05  # a verified pose scored lower is no detection: the region is reported unread
 
 
 @dataclass(frozen=True, eq=False)
@@ -416,10 +419,11 @@ def reading(model, regions, label, brothers):
     return Reading(int(label), list(brothers), view, int(attitude), bool(ambiguous), trace, candidates, int(k), how)
 
 
-def read_region(model, regions, label, brothers, *, workers=None, mode="sweep"):
+def read_region(model, regions, label, brothers, *, workers=None, mode="sweep", min_score=MIN_SCORE):
     """:class:`Detection` or :class:`Rejection` of one target region of ``regions``
     (:class:`SceneRegions`; module docstring); ``workers``: a :class:`vision.workers.Workers`
-    holding the scene's :class:`vision.depth_check.DepthCheck` (None: no verification)."""
+    holding the scene's :class:`vision.depth_check.DepthCheck` (None: no verification);
+    ``min_score``: a verified pose scored lower is rejected (not applied without verification)."""
     r = reading(model, regions, label, brothers)
     if isinstance(r, Rejection):
         return r
@@ -435,6 +439,9 @@ def read_region(model, regions, label, brothers, *, workers=None, mode="sweep"):
     T, _, v, info = verify(model, workers, view, regions.pixels(label), T, attitude, mode=mode, points=points)
     final = shown_attitude(model, T)
     trace.append({"step": "verification", **info, "attitude": f"S{final + 1}"})
+    if v["score"] < min_score:
+        return Rejection(label, f"no pose the maps support: the best of {info['hypotheses']} hypotheses scored "
+                                f"{v['score']:.3f}, under the {min_score:g} a detection needs", trace)
     maps = regions.maps
     explained_labels = np.unique(maps.labels.ravel()[v["agreeing_pixels"]])
     seen = [(int(b), regions.depth_pixels(b)) for b in explained_labels
@@ -505,15 +512,18 @@ def candidate_regions(regions, tree, part, bin_spec):
 
 
 def recognize(maps, camera, tree, part, bin_spec, *, strategy="height", limit=None, verify_mode="sweep",
-              workers=None):
+              workers=None, min_score=MIN_SCORE):
     """:class:`Recognition` of one scene's maps (camera 0) with ``tree`` (tree.tree_file.Tree)
     for ``part`` (scenes.part.Part); ``bin_spec`` (scenes.recipe.BinSpec) places the bin;
     ``limit`` caps the target regions tried (default: all); ``verify_mode`` (one of
     :data:`VERIFY_MODES`) what the verification chooses among (``none``: the tree's answer,
     refined); ``workers``: the processes that verify (default: one per core,
-    :mod:`vision.workers`; the answers do not depend on it)."""
+    :mod:`vision.workers`; the answers do not depend on it); ``min_score``: verified poses
+    scored lower are reported as rejections (0: every region read gives a detection)."""
     if verify_mode not in VERIFY_MODES:
         raise InputError(f"verify: {verify_mode!r}; expected one of {', '.join(VERIFY_MODES)}")
+    if isinstance(min_score, bool) or not isinstance(min_score, (int, float)) or not 0.0 <= min_score <= 1.0:
+        raise InputError(f"min_score: {min_score!r}; expected a verification score from 0 to 1")
     workers = processes(workers)
     t0 = time.perf_counter()
     model = Model(tree, part)
@@ -529,7 +539,7 @@ def recognize(maps, camera, tree, part, bin_spec, *, strategy="height", limit=No
                 rejected.append(Rejection(label, f"explained by region {consumed[label]}'s detection (the same part)"))
                 continue
             out = read_region(model, regions, label, brothers_of(regions, label, candidates, model.span),
-                              workers=pool, mode=verify_mode)
+                              workers=pool, mode=verify_mode, min_score=min_score)
             (found if isinstance(out, Detection) else rejected).append(out)
             if isinstance(out, Detection) and out.score >= CONSUME_SCORE:
                 for b in out.regions[1:]:

@@ -20,7 +20,7 @@ from sim.scene_folder import load_scene, render_instances, write_scene
 from sim.score import load_poses, poses_document, score_scene
 from tree.tree_file import save_tree
 from vision.maps import compute_maps
-from vision.recognize import Model, recognize
+from vision.recognize import MIN_SCORE, Model, recognize
 
 TRAY = {"version": 1, "parts": [{"part": "holed_block", "count": 1}], "seed": 7,
         "bin": {"inner_size": [0.3, 0.2, 0.08]}}
@@ -141,6 +141,21 @@ def test_the_poses_do_not_depend_on_the_number_of_workers(recognised, tree, part
     assert len(one.detections) == len(two.detections) > 0
     for a, b in zip(one.detections, two.detections):
         assert np.array_equal(a.T_cam_obj, b.T_cam_obj) and a.score == b.score and a.region == b.region
+
+
+def test_a_pose_the_maps_barely_support_is_reported_as_a_region_not_read(recognised, tree, part):
+    scene, maps, rec = recognised
+    best = rec.detections[0]
+    assert best.score >= MIN_SCORE
+    # asked for more support than the pose has: the region is reported, with the score and the trace
+    strict = recognize(maps, scene.cameras[0], tree, part, scene.recipe.bin, min_score=min(1.0, best.score + 1e-6))
+    assert best.region not in [d.region for d in strict.detections]
+    why = next(r for r in strict.rejections if r.region == best.region)
+    assert f"scored {best.score:.3f}, under the" in why.reason and "hypotheses" in why.reason
+    assert why.trace[-1].get("step") == "verification" and why.trace[-1]["score"] == best.score
+    for bad in (-0.1, 1.5, "high", True):
+        with pytest.raises(InputError, match="min_score"):
+            recognize(maps, scene.cameras[0], tree, part, scene.recipe.bin, min_score=bad)
 
 
 def test_bad_inputs_raise_the_documented_errors(recognised, tree, scene_dir, tmp_path):
