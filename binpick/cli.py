@@ -46,25 +46,23 @@ def _int_at_least(minimum, what):
     return parse
 
 
-def _fraction(text):
-    """argparse type: a number from 0 to 1."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"{value:g} is not from 0 to 1")
-    return value
+def _number_in(low, high, outside):
+    """argparse type: a number from ``low`` to ``high``; ``outside`` says what one beyond is."""
+
+    def parse(text):
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{value:g} {outside}")
+        return value
+
+    return parse
 
 
-def _density(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not 100.0 <= value <= 25000.0:
-        raise argparse.ArgumentTypeError(f"{value:g} is outside 100-25000 kg/m^3")
-    return value
+_fraction = _number_in(0.0, 1.0, "is not from 0 to 1")
+_density = _number_in(100.0, 25000.0, "is outside 100-25000 kg/m^3")
 
 
 def _add_part_args(parser, *, default_part=True):
