@@ -211,14 +211,16 @@ class DepthCheck:
 
     def _shift(self, T, reach_px, prediction):
         """``(T, support, (dv, du))``: :meth:`edge_shift`, and the shift in halved pixels."""
-        if self.near_edge is None:  # no edge map: the depth check decides alone
-            return T, 1.0, (0, 0)
-        return self._shift_by(T, reach_px, self.predicted_edges(T, prediction=prediction))
+        pred = None if self.near_edge is None else self.predicted_edges(T, prediction=prediction)
+        return self._shift_by(T, reach_px, pred)
 
     def _shift_by(self, T, reach_px, pred):
-        """:meth:`_shift` from the predicted edges ``pred`` (:meth:`predicted_edges`'s)."""
+        """:meth:`_shift` from the predicted edges ``pred`` (:meth:`predicted_edges`'s; not used
+        without an edge map)."""
         import cv2
 
+        if self.near_edge is None:  # no edge map: the depth check decides alone
+            return T, 1.0, (0, 0)
         if pred is None:
             return T, 0.0, (0, 0)
         top, left, tmpl, depth = pred
@@ -281,8 +283,7 @@ class DepthCheck:
         edges = self._edges_of(predictions) if self.near_edge is not None else [None] * len(poses)
         out, moved_pixels = [], []  # per pose: [T, support, score]; its prediction's pixels moved by the shift
         for T, (pix, z, n), pred in zip(poses, predictions, edges):
-            moved, support, (dv, du) = ((T, 1.0, (0, 0)) if self.near_edge is None else  # no edge map
-                                        self._shift_by(T, EDGE_REACH_PX, pred))
+            moved, support, (dv, du) = self._shift_by(T, EDGE_REACH_PX, pred)
             out.append([moved, support, 0.0])
             if support <= 0.0:
                 moved_pixels.append((pix[:0], z[:0], n[:0]))
