@@ -92,11 +92,13 @@ def report(results):
         "Success: picked over attempts. Clearance: parts picked over parts dropped. Picks per simulated hour: "
         "successes over the summed simulated cycle time (approach, grasp, 15 cm lift, 1 s hold). Failures: "
         "reason x count, `*` the ones the policy made without a planned grasp. The oracle ends a bin when it "
-        "finds no grasp left (gave up).",
+        "finds no grasp left (gave up). Success by action source (the vision policy, `vision.policy`): `model` a "
+        "grasp on a recognised pose that the maps bear out, `maps` a pick from the maps alone, `model, "
+        "unconfirmed` one they do not, `blind` straight down on the bin's centre.",
         "",
-        "| policy | gripper | part | bins | success | clearance | picks / sim. hour | failures | s per step "
-        "(env + policy) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| policy | gripper | part | bins | success | clearance | picks / sim. hour | failures | success by action "
+        "source | s per step (env + policy) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     rows = sorted(results["rows"], key=lambda r: (POLICIES.index(r["policy"]), r["gripper"], r["part"]))
     for r in rows:
@@ -108,13 +110,19 @@ def report(results):
                      f"| {100 * r['clearance']:.1f}% | {r['picks_per_sim_hour']:.0f} | {fails}"
                      f"{'; gave up on ' + str(r['gave_up']) + ' bins' if r.get('gave_up') else ''}"
                      f"{'; ' + str(r['escaped']) + ' knocked out of the bin' if r.get('escaped') else ''} "
-                     f"| {r['env_s_per_step']:.2f} + {r['policy_s_per_step']:.2f} |")
+                     f"| {_sources(r)} | {r['env_s_per_step']:.2f} + {r['policy_s_per_step']:.2f} |")
     for s in results.get("speed", []):
         lines += ["", f"Env speed ({s['part']}, {s['count']} parts, oracle actions): `state` mode "
                       f"{s['state']['steps_per_s']:.1f} steps/s over {s['state']['steps']} steps; `images` mode "
                       f"with the `preview` re-render {s['images']['steps_per_s']:.2f} steps/s over "
                       f"{s['images']['steps']} steps."]
     return "\n".join(lines) + "\n"
+
+
+def _sources(row):
+    """``model 5/5, maps 14/15``: successes over attempts per action source, or ``-``."""
+    sources = row.get("sources") or {}
+    return ", ".join(f"{k} {v['successes']}/{v['attempts']}" for k, v in sorted(sources.items())) or "-"
 
 
 def main(argv=None):

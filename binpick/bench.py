@@ -310,7 +310,8 @@ def _picking(settings, parts, trees, kept, bar):
             def on_step(info):
                 steps.append({"reason": info["reason"], "cycle_time": float(info["cycle_time"]),
                               "target": int(info["target"]), "target_pose": np.asarray(info["target_pose"]).tolist(),
-                              "planned": bool(policy.last.get("planned", False)), "lifted": list(info["lifted"]),
+                              "planned": bool(policy.last.get("planned", False)), "source": policy.last.get("source"),
+                              "lifted": list(info["lifted"]),
                               "escaped": list(info["escaped"])})
                 b.step(f"{info['reason']}")
 
@@ -355,7 +356,8 @@ class _Recorder:
         camera = Camera("camera0", images.shape[-1], images.shape[-2], np.array(observation["K"][0]),
                         np.array(observation["T_world_cam"][0]))
         self.seen.append({"images": images, "camera": camera, "target": None if target is None else dict(target),
-                          "pick": self.coding.decode(action), "planned": bool(self.policy.last.get("planned"))})
+                          "pick": self.coding.decode(action), "planned": bool(self.policy.last.get("planned")),
+                          "source": self.policy.last.get("source")})
         return action
 
 

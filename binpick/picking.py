@@ -46,11 +46,13 @@ def run_policy(env, policy, seeds, *, progress=None, on_step=None, options=None)
     simulated hour, reasons (per failure reason, how many), unplanned (of those, how many the
     policy made without a planned grasp), gave_up (episodes the oracle ended because it found
     no grasp left: it would only repeat a pick it knows is blocked), escaped (parts knocked out
-    of the bin), wall seconds per step (env and policy), and per episode the parts picked.
+    of the bin), wall seconds per step (env and policy), per episode the parts picked, and
+    ``sources``: for a policy that says where each action came from (``policy.last["source"]``,
+    the vision policy's ``model``, ``maps``, ...), attempts and successes per source.
     ``on_step(info)`` is called after each pick with the step's info; ``options`` are every
     episode's reset options (``poses``: start from a known pile instead of a fresh drop)."""
     count = env.unwrapped.task.count
-    reasons, unplanned, episodes = {}, {}, []
+    reasons, unplanned, episodes, sources = {}, {}, [], {}
     attempts = successes = gave_up = escaped = 0
     cycle = env_s = policy_s = 0.0
     for seed in seeds:
@@ -73,6 +75,11 @@ def run_policy(env, policy, seeds, *, progress=None, on_step=None, options=None)
             escaped += len(info["escaped"])
             cycle += info["cycle_time"]
             reasons[info["reason"]] = reasons.get(info["reason"], 0) + 1
+            source = getattr(policy, "last", {}).get("source")
+            if source is not None:
+                tally = sources.setdefault(source, {"attempts": 0, "successes": 0})
+                tally["attempts"] += 1
+                tally["successes"] += int(info["reason"] == "picked")
             if on_step is not None:
                 on_step(info)
             if info["reason"] != "picked" and getattr(policy, "name", "") != "random" and not _planned(policy):
@@ -87,7 +94,7 @@ def run_policy(env, policy, seeds, *, progress=None, on_step=None, options=None)
             "clearance": sum(e["picked"] for e in episodes) / max(count * len(episodes), 1),
             "picks_per_sim_hour": 3600.0 * successes / cycle if cycle > 0 else 0.0, "reasons": reasons,
             "unplanned": unplanned, "gave_up": gave_up, "escaped": escaped, "env_s_per_step": env_s / max(attempts, 1),
-            "policy_s_per_step": policy_s / max(attempts, 1), "episodes": episodes}
+            "policy_s_per_step": policy_s / max(attempts, 1), "episodes": episodes, "sources": sources}
 
 
 def cmd_pick(args):

@@ -267,7 +267,7 @@ def picks_picture(first, steps, path, *, width=ZOOM):
         (u0, v0), (u1, v1) = cam.project(np.stack([pick.point - 0.04 * pick.approach, pick.point]))[0]
         cv2.arrowedLine(img, (int(round(u0)), int(round(v0))), (int(round(u1)), int(round(v1))), (230, 40, 40), 2,
                         cv2.LINE_AA, tipLength=0.3)
-        how = "planned" if seen["planned"] else "from the maps"
+        how = seen.get("source") or ("planned" if seen["planned"] else "from the maps")
         tiles.append(label(_fit(img, round(width * img.shape[0] / img.shape[1])), f"pick {k + 1}: {step['reason']} "
                                                                                   f"({how})"))
     write_png(path, np.concatenate(tiles, axis=1))

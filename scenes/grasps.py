@@ -329,7 +329,8 @@ class MeshRays:
 AVOID_RADIUS = 0.01  # m: a grasp this near a point that failed is not tried again
 
 
-def plan(part, T_world_obj, kind, rays, *, gripper=DEFAULT_GRIPPER, inner_size=None, limit=8, avoid=()):
+def plan(part, T_world_obj, kind, rays, *, gripper=DEFAULT_GRIPPER, inner_size=None, limit=8, avoid=(),
+         pose_margin=0.0):
     """Grasps of ``part`` at ``T_world_obj`` ((4, 4) float64) that nothing blocks, best first.
 
     Parameters
@@ -343,6 +344,10 @@ def plan(part, T_world_obj, kind, rays, *, gripper=DEFAULT_GRIPPER, inner_size=N
         At most this many grasps.
     avoid : sequence of (3,) float
         World points of picks that failed: grasps within :data:`AVOID_RADIUS` are dropped.
+    pose_margin : float
+        Metres the pose may be off (0 for the ground truth): a suction cup's rim grown by this
+        (and by :data:`PLAN_GROW`) must not meet a wall of the part itself beside the face
+        (:func:`_free`).
 
     Returns
     -------
@@ -383,7 +388,7 @@ def plan(part, T_world_obj, kind, rays, *, gripper=DEFAULT_GRIPPER, inner_size=N
     score = tilt / MAX_TILT_DEG + lever / max(part.diameter, 1e-9)
     order = order[np.argsort(score, kind="stable")]
     picks = [Pick(kind, points[i], approach[i], float(yaw[i]), float(width[i])) for i in order]
-    free = _free(picks, rays, gripper)
+    free = _free(picks, rays, gripper, pose_margin=pose_margin)
     return [pick for pick, ok in zip(picks, free) if ok][:limit]
 
 
@@ -393,11 +398,14 @@ def _yaw(approach, axis):
     return math.atan2(float(axis @ y), float(axis @ x))
 
 
-def _free(picks, rays, gripper, *, batch=8192):
+def _free(picks, rays, gripper, *, pose_margin=0.0, batch=8192):
     """``(M,) bool`` per pick: nothing blocks it. Suction: the cup's centre and rim rays end on
-    the target within the seal tolerance and nothing else is met first (by a rim
-    :data:`PLAN_GROW` wider either). Jaws: no ray from the fingers' or the palm's outline
-    meets anything before the grasp depth, and the tips stay above the floor."""
+    the target within the seal tolerance, and a rim :data:`PLAN_GROW` wider (and one
+    ``pose_margin`` wider) meets nothing else within the seal tolerance of the cup's reach or
+    nearer; with a ``pose_margin``, those rims must not meet the target itself higher than
+    the seal tolerance either (a wall of the part's own beside the face, which a pose off by
+    that much puts under the cup). Jaws: no ray from the fingers' or the palm's outline meets
+    anything before the grasp depth, and the tips stay above the floor."""
     if not picks:
         return np.zeros(0, dtype=bool)
     kind = picks[0].kind
@@ -405,7 +413,8 @@ def _free(picks, rays, gripper, *, batch=8192):
     for pick in picks:
         R = pick.tool_frame()
         if kind == "suction":
-            outline = np.vstack([gripper.suction_outline(), gripper.suction_outline(PLAN_GROW)[1:]])
+            rings = [PLAN_GROW] + ([pose_margin] if pose_margin > PLAN_GROW else [])
+            outline = np.vstack([gripper.suction_outline()] + [gripper.suction_outline(g)[1:] for g in rings])
         else:  # the simulator's own rays too: a thin edge (a wall's rim) can pass between the grown ones
             outline = np.vstack([gripper.jaw_outline(pick.width), gripper.jaw_outline(pick.width, PLAN_GROW)])
         placed_outline = outline @ R.T
@@ -423,6 +432,9 @@ def _free(picks, rays, gripper, *, batch=8192):
         reach = dist[:, :1]
         seal = (np.all(on_target[:, :n], axis=1) & np.isfinite(reach[:, 0])
                 & np.all(np.abs(dist[:, :n] - reach) <= gripper.seal_tolerance - HULL_ALLOWANCE, axis=1))
-        return seal & np.all(on_target[:, n:] | (dist[:, n:] > reach + gripper.seal_tolerance), axis=1)
+        ring, own = dist[:, n:], on_target[:, n:]
+        if pose_margin > 0:
+            own = own & (ring >= reach - (gripper.seal_tolerance - HULL_ALLOWANCE))
+        return seal & np.all(own | (ring > reach + gripper.seal_tolerance), axis=1)
     return (np.all(dist > gripper.start_distance + 2 * HULL_ALLOWANCE, axis=1)
             & (np.array(ends_low) >= FLOOR_CLEARANCE))

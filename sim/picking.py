@@ -241,28 +241,98 @@ def _tool(physics, body, R, origin):
 
 
 def _lift(physics, bodies, tool, held, gripper):
-    """Lift the tool straight up and hold; ``(seconds, lost)``: lost when a suction grip slipped."""
+    """Lift the tool straight up and hold; ``(seconds, lost)``: lost when a suction grip slipped.
+
+    Once the tool and the held part are :data:`CLEAR_MARGIN` clear of every other part's box
+    and the pile is at rest, the pile is set aside (:class:`_SetAside`): asleep and out of
+    collision, it is what Bullet would leave it, untouched, and the lift no longer pays for
+    it. It comes back the moment the held part drops towards it, and at the end."""
     p, cid = physics.engine, physics.client_id
     q = matrix_to_quat(tool.R).tolist()
     dt = physics.settings.timestep
     lift_steps = _steps(physics, gripper.lift_height / gripper.lift_speed)
     hold_steps = _steps(physics, gripper.hold_time)
     part = bodies[held.index] if held.constraint >= 0 else None
-    for i, b in enumerate(bodies):  # the pile rests until something touches it (Bullet wakes what is hit)
-        if i != held.index:
-            p.changeDynamics(b, -1, activationState=p.ACTIVATION_STATE_SLEEP, physicsClientId=cid)
+    rest = [b for i, b in enumerate(bodies) if i != held.index]
+    for b in rest:  # the pile rests until something touches it (Bullet wakes what is hit)
+        p.changeDynamics(b, -1, activationState=p.ACTIVATION_STATE_SLEEP, physicsClientId=cid)
+    aside = _SetAside(physics, rest, [tool.body, bodies[held.index]])
     lost = False
     for k in range(lift_steps + hold_steps):
         rise = min(gripper.lift_height, (k + 1) * dt * gripper.lift_speed)
         p.changeConstraint(tool.constraint, (tool.origin + [0, 0, rise]).tolist(), q, maxForce=TOOL_FORCE,
                            physicsClientId=cid)
         physics.step()
-        if part is not None and not lost and k % 4 == 3:
+        if k % 4 != 3:
+            continue
+        if part is not None and not lost:
             expected = (_body_pose(physics, tool.body) @ held.T_tool_body)[:3, 3]
             if np.linalg.norm(expected - _body_pose(physics, part)[:3, 3]) > gripper.slip_distance:
                 p.removeConstraint(held.constraint, physicsClientId=cid)
                 lost = True
+        aside.update(allow=not lost)
+    aside.restore()
     return (lift_steps + hold_steps) * dt, lost
+
+
+CLEAR_MARGIN = 0.02  # m: a held part this far from every other part's bounding box cannot touch it
+
+
+class _SetAside:
+    """The pile (``rest``) out of the simulation while the ``lifted`` bodies (the tool and what
+    it holds) are clear of it.
+
+    Set aside only when the lifted bodies' bounding boxes, grown by :data:`CLEAR_MARGIN`, meet
+    no box of the pile and every part of the pile moves slower than the settle speeds: it is
+    put to sleep and its collisions are switched off, so Bullet neither integrates nor tests
+    it (a tenth of the step's cost with 20 parts). A sleeping body that nothing touches does
+    not move, so this is what the full simulation does. It is restored (its collisions back
+    on, still asleep: Bullet wakes what is hit) when the lifted boxes come within half the
+    margin of the pile's, when ``allow`` is false (a grip let go), and at the end."""
+
+    def __init__(self, physics, rest, lifted):
+        self.physics, self.rest, self.lifted = physics, list(rest), list(lifted)
+        self.boxes = None  # (N, 2, 3) the pile's boxes while it is set aside
+
+    def _boxes(self, bodies):
+        p, cid = self.physics.engine, self.physics.client_id
+        return np.array([p.getAABB(b, physicsClientId=cid) for b in bodies], dtype=np.float64).reshape(-1, 2, 3)
+
+    def _near(self, pile, margin):
+        lifted = self._boxes(self.lifted)
+        lo, hi = lifted[:, None, 0] - margin, lifted[:, None, 1] + margin  # (L, 1, 3)
+        return bool(np.any(np.all((lo <= pile[None, :, 1]) & (hi >= pile[None, :, 0]), axis=2)))
+
+    def update(self, *, allow=True):
+        if self.boxes is not None:
+            if not allow or self._near(self.boxes, CLEAR_MARGIN / 2):
+                self.restore()
+            return
+        if not allow or not self.rest:
+            return
+        pile = self._boxes(self.rest)
+        if self._near(pile, CLEAR_MARGIN):
+            return
+        p, cid, s = self.physics.engine, self.physics.client_id, self.physics.settings
+        for b in self.rest:
+            lin, ang = p.getBaseVelocity(b, physicsClientId=cid)
+            if np.linalg.norm(lin) >= s.settle_linear_speed or np.linalg.norm(ang) >= s.settle_angular_speed:
+                return
+        for b in self.rest:
+            p.changeDynamics(b, -1, activationState=p.ACTIVATION_STATE_SLEEP, physicsClientId=cid)
+            p.setCollisionFilterGroupMask(b, -1, 0, 0, physicsClientId=cid)
+        self.boxes = pile
+
+    def restore(self):
+        if self.boxes is None:
+            return
+        p, cid = self.physics.engine, self.physics.client_id
+        for b in self.rest:  # pybullet's own group and mask of a dynamic body
+            p.setCollisionFilterGroupMask(b, -1, DYNAMIC_GROUP, DYNAMIC_MASK, physicsClientId=cid)
+        self.boxes = None
+
+
+DYNAMIC_GROUP, DYNAMIC_MASK = 1, -1  # btBroadphaseProxy::DefaultFilter, AllFilter
 
 
 def _end(physics, bodies, outcome, gripper, tool):

@@ -3,12 +3,24 @@
 For each ``images`` observation of ``binpick/BinPick-v0`` (``sim.env``): the maps from the six
 images (``vision.maps``), recognition of every part kind of the recipe with its compiled tree
 (``vision.recognize``), then targets in the paper's order (height: the recognised part whose
-top is highest first; or area, or score), and for each target a grasp of its recognised pose
-(``scenes.grasps.plan``) checked against the world model: the other recognised parts at
-their poses, the dodecagonal prisms over the regions around it, and the bin's walls. The
-first target with a free grasp is picked. With none (nothing recognised, or nothing free),
-it falls back on the maps alone (:func:`region_pick`: the centre of the highest region,
-along its mean normal), and says so in :attr:`last`.
+top is highest first; or score), and for each target the grasps of its recognised pose
+(``scenes.grasps.plan``) that the world model leaves free: the other recognised parts at
+their poses, the dodecagonal prisms over the regions around it, and the bin's walls.
+
+The action is the first of, in this order (``last["source"]`` says which):
+
+1. ``model``: a free grasp that the maps bear out (:func:`confirmed`: for suction, camera 0
+   sees the contact point inside one face with room for the cup, at the planned depth, with
+   the needles there along the face's normal; a jaw grasp needs no more than the world model);
+2. ``maps``: a pick from the maps alone (:func:`region_picks`: the middle of the largest whole
+   patch of face of the highest region that is not the bin, along its needles);
+3. ``model, unconfirmed``: the first free grasp the maps do not bear out;
+4. ``blind``: straight down on the bin's centre.
+
+The order is measured (DEVELOPERS.md, "The vision policy"): on 9 fresh bins of 20 parts, each
+simulated on the true pile, the first free suction grasp of every detection was picked 24
+of 24 times where the maps bore it out and 60 of 75 where they did not, and the maps' own
+first 4 picks of 8 bins 30 of 30 times.
 
 It reads only the observation and what a user's cell knows: the CAD parts, the bin and the
 rig the trees were compiled for, and the action coding.
@@ -20,12 +32,16 @@ import numpy as np
 import trimesh
 
 from scenes.errors import InputError
-from scenes.grasps import MeshRays, bin_walls, placed, plan, top_height
+from scenes.grasps import DEFAULT_GRIPPER, PLAN_GROW, MeshRays, bin_walls, placed, plan, top_height
 from sim.actions import HEAP_MARGIN
 from sim.policies import FailureMemory, blind_action
 from sim.task import observation_from_images
 
 STRATEGIES = ("height", "score")
+POSE_MARGIN = PLAN_GROW  # m: the recognised pose may be this far off (scenes.grasps.plan)
+CONFIRM_DEG = 15.0  # the needles over a planned cup within this of its face's normal
+CONFIRM_DEPTH = 0.005  # m: and the depth there within this of the planned contact
+ROOM_SLACK_PX = 2.0  # a cup planned to the edge of its face: the edge map's width and rounding
 
 
 class VisionPolicy:
@@ -45,13 +61,14 @@ class VisionPolicy:
     verify_mode, workers
         As ``vision.recognize.recognize``.
     min_score : float
-        Detections scored lower are not picked.
+        Detections scored lower are not picked (the recognizer already reports those under
+        ``vision.recognize.MIN_SCORE`` as regions not read).
     """
 
     name = "vision"
 
     def __init__(self, env, *, trees=None, strategy="height", limit=None, verify_mode="sweep", workers=None,
-                 min_score=0.2, progress=None):
+                 min_score=0.0, progress=None):
         env = env.unwrapped
         if env.task.obs_mode != "images":
             raise InputError(f"vision policy: the env's obs_mode is {env.task.obs_mode!r}; expected 'images'")
@@ -65,6 +82,7 @@ class VisionPolicy:
         missing = sorted(set(self._parts) - set(self._trees))
         if missing:
             raise InputError(f"vision policy: no tree for part {missing[0]!r}; expected one per part of the recipe")
+        self._part_height = min(float(np.min(p.mesh.extents)) for p in self._parts.values())
         self._walls = bin_walls(self._recipe.bin.inner_size, self._recipe.bin.wall_thickness)
         self.strategy, self.limit, self.verify_mode, self.workers = strategy, limit, verify_mode, workers
         self.min_score = float(min_score)
@@ -96,30 +114,46 @@ class VisionPolicy:
             found += [(name, T_world_cam @ d.T_cam_obj, float(d.score), rec.obstacles.get(i, []))
                       for i, d in enumerate(rec.detections) if d.score >= self.min_score]
         t1 = time.perf_counter()
-        action, chosen = None, None
+        room = face_room(maps)
+        action, chosen, source, fallback = None, None, "blind", None
         for k in self._order(found):
-            name, T, _, prisms = found[k]
-            others = [placed(self._parts[n], T2) for j, (n, T2, _, _) in enumerate(found) if j != k]
-            rim = self._recipe.bin.inner_size[2] + HEAP_MARGIN  # a region higher is the depth map's outlier
-            rays = MeshRays(placed(self._parts[name], T, hulls=self._coding.kind != "suction"),
-                            others + [prism_mesh(p) for p in prisms if p["z_max"] <= rim] + [self._walls])
-            for pick in plan(self._parts[name], T, self._coding.kind, rays, gripper=self._gripper,
-                             inner_size=self._recipe.bin.inner_size, limit=4, avoid=self._memory.points):
+            for pick in self._model_picks(found, k):
                 try:
-                    action = self._coding.encode(pick)
+                    encoded = self._coding.encode(pick)
                 except InputError:
                     continue
-                chosen = k
-                break
+                if self._coding.kind != "suction" or confirmed(pick, maps, cameras[0], room, self._gripper):
+                    action, chosen, source = encoded, k, "model"
+                    break
+                if fallback is None:
+                    fallback = (encoded, k)
             if action is not None:
                 break
         if action is None:
-            action = region_pick(maps, cameras[0], self._coding, self._recipe.bin, avoid=self._memory.points)
-        self.last = {"detections": len(found), "planned": chosen is not None,
+            action = region_pick(maps, cameras[0], self._coding, self._recipe.bin, avoid=self._memory.points,
+                                 part_height=self._part_height, gripper=self._gripper, room=room, blind=False)
+            source = "maps" if action is not None else source
+        if action is None and fallback is not None:
+            (action, chosen), source = fallback, "model, unconfirmed"
+        if action is None:
+            action = blind_action(self._coding, np.zeros(3))
+        self.last = {"detections": len(found), "planned": source != "blind", "source": source,
                      "target": None if chosen is None else {"part": found[chosen][0], "T_world_obj": found[chosen][1],
                                                             "score": found[chosen][2]},
                      "recognition_s": t1 - t0, "planning_s": time.perf_counter() - t1}
         return action
+
+    def _model_picks(self, found, k):
+        """Free grasps of detection ``k`` in the world model: the other detections, the prisms
+        over the regions around it, the bin's walls."""
+        name, T, _, prisms = found[k]
+        others = [placed(self._parts[n], T2) for j, (n, T2, _, _) in enumerate(found) if j != k]
+        rim = self._recipe.bin.inner_size[2] + HEAP_MARGIN  # a region higher is the depth map's outlier
+        rays = MeshRays(placed(self._parts[name], T, hulls=self._coding.kind != "suction"),
+                        others + [prism_mesh(p) for p in prisms if p["z_max"] <= rim] + [self._walls])
+        return plan(self._parts[name], T, self._coding.kind, rays, gripper=self._gripper,
+                    inner_size=self._recipe.bin.inner_size, limit=4, avoid=self._memory.points,
+                    pose_margin=POSE_MARGIN)
 
     def _order(self, found):
         if self.strategy == "score":
@@ -150,39 +184,128 @@ def prism_mesh(prism):
     return trimesh.convex.convex_hull(np.vstack([np.c_[xy, np.full(len(xy), z0)], np.c_[xy, np.full(len(xy), z1)]]))
 
 
-def region_pick(maps, camera, coding, bin_spec, *, avoid=(), min_points=30):
-    """The action of a pick without a model: the highest region (by the median height of its
-    depth points, inside the bin's footprint) at its point nearest its centre, along its
-    mean normal (tilted no further than the actions allow); regions whose centre is within
-    ``scenes.grasps.AVOID_RADIUS`` of a point in ``avoid`` are passed over. Straight down on
-    the bin's centre when no region has ``min_points`` depth points."""
+def face_room(maps):
+    """``(H, W) float32``: per pixel of camera 0, its distance in pixels to the nearest pixel of
+    another region, of no region or of the edge map (0 on those): how much face around it the
+    sensor saw whole."""
+    import cv2
+
+    labels = np.asarray(maps.labels)
+    face = (labels > 0) & ~np.asarray(maps.edges.edges)
+    step_v, step_u = labels[1:] != labels[:-1], labels[:, 1:] != labels[:, :-1]
+    face[1:] &= ~step_v
+    face[:-1] &= ~step_v
+    face[:, 1:] &= ~step_u
+    face[:, :-1] &= ~step_u
+    return cv2.distanceTransform(np.pad(face, 1).astype(np.uint8), cv2.DIST_L2, 5)[1:-1, 1:-1]
+
+
+def _patch(maps, camera, room, u, v):
+    """``(v, u, room, z)`` of the face patch about pixel (u, v): the pixels within its room (at
+    least 1 pixel) that have a depth, that room in metres at their median depth ``z``; ``None``
+    off the image or with no depth there."""
+    depth = np.asarray(maps.depth)
+    H, W = depth.shape
+    if not (0 <= u < W and 0 <= v < H):
+        return None
+    px = max(float(room[v, u]), 1.0)
+    r = int(np.ceil(px))
+    vv, uu = np.mgrid[max(0, v - r):min(H, v + r + 1), max(0, u - r):min(W, u + r + 1)]
+    keep = (np.hypot(vv - v, uu - u) <= px) & np.isfinite(depth[vv, uu])
+    if not np.any(keep):
+        return None
+    z = float(np.median(depth[vv[keep], uu[keep]]))
+    return vv[keep], uu[keep], float(room[v, u]) * z / camera.K[0, 0], z
+
+
+def _needle_normal(maps, camera, vv, uu):
+    """World frame mean of the solved needles at the pixels, or ``None``."""
+    needles = maps.needles[0]
+    solved = needles.solved[vv, uu]
+    if not np.any(solved):
+        return None
+    n = camera.T_world_cam[:3, :3] @ needles.normals[vv[solved], uu[solved]].mean(axis=0)
+    norm = np.linalg.norm(n)
+    return n / norm if norm > 1e-9 else None
+
+
+def confirmed(pick, maps, camera, room, gripper=DEFAULT_GRIPPER):
+    """A suction grasp planned on a recognised pose that the maps bear out: camera 0 sees the
+    contact point inside one face with room for the cup (:func:`face_room`, at the depth
+    there, less :data:`ROOM_SLACK_PX`), at the planned depth (within :data:`CONFIRM_DEPTH`), with the needles there
+    within :data:`CONFIRM_DEG` of the face's normal (the reverse approach)."""
+    (uv,), (z_plan,) = camera.project(np.asarray(pick.point)[None])
+    u, v = int(round(uv[0])), int(round(uv[1]))
+    patch = _patch(maps, camera, room, u, v) if np.all(np.isfinite(uv)) else None
+    if patch is None:
+        return False
+    vv, uu, metres, z = patch
+    if metres + ROOM_SLACK_PX * z / camera.K[0, 0] < gripper.cup_radius or abs(z - z_plan) > CONFIRM_DEPTH:
+        return False
+    normal = _needle_normal(maps, camera, vv, uu)
+    return normal is not None and float(normal @ -np.asarray(pick.approach)) >= np.cos(np.radians(CONFIRM_DEG))
+
+
+def region_pick(maps, camera, coding, bin_spec, *, avoid=(), part_height=0.02, gripper=DEFAULT_GRIPPER, room=None,
+                blind=True):
+    """The action of a pick without a model (:func:`region_picks`' first); with none, straight
+    down on the bin's centre (``None`` if not ``blind``)."""
+    picks = region_picks(maps, camera, coding.kind, bin_spec, avoid=avoid, part_height=part_height,
+                         gripper=gripper, room=room)
+    for pick in picks:
+        try:
+            return coding.encode(pick)
+        except InputError:
+            continue
+    return blind_action(coding, np.zeros(3)) if blind else None
+
+
+def region_picks(maps, camera, kind, bin_spec, *, avoid=(), part_height=0.02, gripper=DEFAULT_GRIPPER, room=None):
+    """Picks from the maps alone, highest first: one per region that is not the bin's
+    (``vision.recognize.bin_regions``) and has room for the tool.
+
+    A region's pick is at its pixel of most room (:func:`face_room`: the middle of the largest
+    patch of face the sensor saw whole), where that room, in metres at the depth there, is at
+    least the cup's radius (suction) or half a finger's width (jaws, opened wide across the
+    region); along the needle map's mean normal over that patch, tilted no further than the
+    actions allow. Regions are ordered by that point's height (the paper's height strategy).
+    Regions whose point is within ``scenes.grasps.AVOID_RADIUS`` of a point in ``avoid`` are
+    passed over.
+
+    Returns
+    -------
+    list of scenes.grasps.Pick
+    """
     from scenes.grasps import AVOID_RADIUS, JAW_MAX_OPENING, Pick, approach_towards
-    from vision.recognize import SceneRegions
+    from vision.recognize import SceneRegions, bin_regions
 
     regions = SceneRegions(maps, camera)
-    T = camera.T_world_cam
+    on_bin = set(bin_regions(regions, bin_spec, part_height=part_height))
+    room = face_room(maps) if room is None else room
+    width = np.shape(maps.labels)[1]
+    T, K = camera.T_world_cam, camera.K
+    need = gripper.cup_radius if kind == "suction" else gripper.finger_width / 2
     lx, ly, _ = bin_spec.inner_size
-    best = None
+    found = []
     for r in maps.regions:
-        p = regions.points(r.label)
-        if len(p) < min_points:
+        if r.label in on_bin:
             continue
-        w = p @ T[:3, :3].T + T[:3, 3]
-        w = w[(np.abs(w[:, 0]) < lx / 2 - 0.005) & (np.abs(w[:, 1]) < ly / 2 - 0.005)]
-        if len(w) < min_points:
+        pixels = regions.pixels(r.label)
+        v, u = np.divmod(int(pixels[np.argmax(room.ravel()[pixels])]), width)
+        patch = _patch(maps, camera, room, u, v)
+        if patch is None or patch[2] < need:
             continue
-        centre = w[int(np.argmin(np.linalg.norm(w[:, :2] - np.median(w[:, :2], axis=0), axis=1)))]
-        if any(np.linalg.norm(centre - np.asarray(q)) <= AVOID_RADIUS for q in avoid):
+        vv, uu, _, z = patch
+        point = T[:3, :3] @ (z * np.linalg.solve(K, [u, v, 1.0])) + T[:3, 3]
+        if abs(point[0]) >= lx / 2 or abs(point[1]) >= ly / 2:
             continue
-        top = float(np.median(w[:, 2]))
-        if best is None or top > best[0]:
-            best = (top, centre, T[:3, :3] @ r.mean_normal)
-    if best is None:
-        return blind_action(coding, np.zeros(3))
-    _, point, normal = best
-    approach = approach_towards(-normal[None] / np.linalg.norm(normal))[0]
-    width = JAW_MAX_OPENING if coding.kind != "suction" else 0.0
-    try:
-        return coding.encode(Pick(coding.kind, point, approach, 0.0, width))
-    except InputError:
-        return blind_action(coding, point)
+        if any(np.linalg.norm(point - np.asarray(q)) <= AVOID_RADIUS for q in avoid):
+            continue
+        normal = _needle_normal(maps, camera, vv, uu)
+        normal = T[:3, :3] @ np.asarray(r.mean_normal) if normal is None else normal
+        if np.linalg.norm(normal) < 1e-9:
+            continue
+        approach = approach_towards(-normal[None] / np.linalg.norm(normal))[0]
+        found.append((float(point[2]), Pick(kind, point, approach, 0.0, JAW_MAX_OPENING if kind != "suction" else 0.0)))
+    found.sort(key=lambda item: -item[0])
+    return [pick for _, pick in found]

@@ -88,3 +88,29 @@ def test_the_planner_casts_every_ray_the_simulator_will(holed_block, kind):
     sim = pick.point - pick.approach * DEFAULT_GRIPPER.start_distance + outline @ R.T
     origins = np.concatenate(cast)
     assert all(np.min(np.linalg.norm(origins - o, axis=1)) < 1e-12 for o in sim)
+
+
+def test_a_cup_beside_a_wall_of_the_part_itself_is_not_planned(holed_block):
+    """The low top (z 12 mm, x 5..30) meets the high part's 12 mm wall at x 5. Planned on a pose
+    that may be 2 mm off, a cup whose rim clears the wall but whose grown rim lands on the high
+    top is blocked and one farther out is free; on the true pose the first is free too."""
+    from scenes.grasps import PLAN_GROW, Pick, _free
+
+    T = _lying(holed_block)
+    rays = MeshRays(placed(holed_block, T, hulls=False))
+    to_world = T @ invert_transform(holed_block.T_source_obj)
+
+    def free(x_mm, margin):
+        point = to_world[:3, :3] @ (np.array([x_mm, 0.0, 12.0]) / 1000) + to_world[:3, 3]
+        pick = Pick("suction", point, np.array([0.0, 0.0, -1.0]))
+        return bool(_free([pick], rays, DEFAULT_GRIPPER, pose_margin=margin)[0])
+
+    r, grow = 1000 * R_CUP, 1000 * PLAN_GROW
+    assert not free(5 + r + grow / 2, PLAN_GROW)  # on a pose that may be 2 mm off
+    assert free(5 + r + grow + 0.5, PLAN_GROW)
+    assert free(5 + r + grow / 2, 0.0)  # the ground truth: the rim itself clears the wall
+    picks = plan(holed_block, T, "suction", rays, limit=1000, pose_margin=PLAN_GROW)
+    T_obj_world = invert_transform(T)
+    d = _design(holed_block, np.array([p.point for p in picks]) @ T_obj_world[:3, :3].T + T_obj_world[:3, 3])
+    low = np.isclose(d[:, 2], 12.0, atol=1e-6)
+    assert low.any() and np.all(d[low, 0] >= 5 + r + grow - 0.5)

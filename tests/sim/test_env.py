@@ -230,3 +230,31 @@ def test_the_random_policy_is_seeded_and_leaves_the_env_alone():
     np.testing.assert_array_equal(env.action_space.sample(), expected)  # the env's space was not reseeded
     a.reset(seed=3)
     np.testing.assert_array_equal(a(None, None), first[0])
+
+
+def test_run_policy_counts_successes_per_action_source():
+    """binpick.picking.run_policy: a policy that says where each action came from
+    (``last["source"]``) gets its attempts and successes per source: a pick into empty space,
+    then the oracle's pick of the lone part."""
+    from binpick.picking import run_policy
+
+    env = _lone()
+    oracle = OraclePolicy(env)
+
+    class Scripted:
+        name = "scripted"
+
+        def reset(self, *, seed=None):
+            self.calls, self.last = 0, {}
+
+        def __call__(self, obs, info):
+            self.calls += 1
+            if self.calls == 1:
+                self.last = {"source": "maps", "planned": True}
+                return env.unwrapped.coding.encode(Pick("suction", np.array([0.14, 0.09, 0.01]), np.array([0, 0, -1.0])))
+            self.last = {"source": "model", "planned": True}
+            return oracle(obs, info)
+
+    out = run_policy(env, Scripted(), [3])
+    assert (out["attempts"], out["successes"]) == (2, 1)
+    assert out["sources"] == {"maps": {"attempts": 1, "successes": 0}, "model": {"attempts": 1, "successes": 1}}

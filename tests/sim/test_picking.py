@@ -124,3 +124,37 @@ def test_the_same_snapshot_and_pick_give_the_same_outcome(block):
     first, second = _pick(block, instances, pick), _pick(block, instances, pick)
     assert first[0] == second[0]
     assert np.array_equal(first[2], second[2])
+
+
+def test_the_pile_set_aside_under_a_lifted_part_comes_back_before_the_part_reaches_it(block):
+    """sim.picking._SetAside: a block falling from 60 mm over a resting one lands on it (the pile
+    is restored at half the margin, not fallen through), and the resting one did not move while
+    it was set aside."""
+    from sim.picking import CLEAR_MARGIN, _SetAside
+
+    low, high = _flat(block), _flat(block, z=0.024 + 0.06)
+    physics, (a, b) = build_world(RECIPE, [Instance(0, "holed_block", low), Instance(1, "holed_block", high)],
+                                  {"holed_block": block})
+    try:
+        p, cid = physics.engine, physics.client_id
+        p.changeDynamics(a, -1, activationState=p.ACTIVATION_STATE_SLEEP, physicsClientId=cid)
+        aside = _SetAside(physics, [a], [b])
+        aside.update()
+        assert aside.boxes is not None  # 60 mm over it: the resting block is set aside
+        resting = physics.pose(a)
+        gaps, at_restore = [], None
+        for k in range(240):
+            physics.step()
+            if k % 4 == 3:
+                held = aside.boxes is not None
+                gap = p.getAABB(b, physicsClientId=cid)[0][2] - p.getAABB(a, physicsClientId=cid)[1][2]
+                aside.update()
+                if held and aside.boxes is None:
+                    at_restore = physics.pose(a)
+                gaps.append((held, gap))
+        assert at_restore is not None and aside.boxes is None  # restored
+        assert all(gap >= CLEAR_MARGIN / 2 - 0.005 for held, gap in gaps if held)  # before the falling block got there
+        assert np.array_equal(at_restore, resting)  # asleep and out of collision, it did not move
+        assert physics.pose(b)[2, 3] == pytest.approx(high[2, 3] - 0.06, abs=0.003)  # on the low block's top
+    finally:
+        physics.close()

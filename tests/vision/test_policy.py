@@ -42,6 +42,7 @@ def test_the_vision_policy_picks_a_lone_block_at_its_recognised_pose(env, trees)
     action = policy(obs, info)
     last = policy.last
     assert last["planned"] and last["detections"] == 1
+    assert last["source"] == "model"  # a grasp on the recognised pose that the maps bear out
     assert np.linalg.norm(last["target"]["T_world_obj"][:3, 3] - T[:3, 3]) < 0.003
     obs, reward, terminated, truncated, info = env.step(action)
     assert (reward, terminated, info["reason"], info["picked"]) == (1.0, True, "picked", 0)
@@ -56,3 +57,47 @@ def test_the_vision_policy_needs_images():
 def test_the_vision_policy_needs_a_tree_per_part(env):
     with pytest.raises(InputError, match=r"no tree for part 'holed_block'"):
         VisionPolicy(env, trees={})
+
+
+@pytest.mark.slow
+def test_a_pick_from_the_maps_alone_lands_on_the_lone_block_not_the_bin(env):
+    """vision.policy.region_picks: without a model, the highest region that is not the bin and
+    has room for the cup; on the block lying flat that is its high top (design z 24 mm), a
+    cup's radius inside the top's edges, taken about straight down; the pick succeeds. And
+    vision.policy.confirmed on grasps of the true pose, moved or tilted, and on the floor."""
+    from scenes.grasps import DEFAULT_GRIPPER
+    from scenes.transforms import invert_transform
+    from sim.task import observation_from_images
+    from vision.maps import compute_maps
+    from vision.policy import region_pick, region_picks
+
+    u = env.unwrapped
+    part = u.parts["holed_block"]
+    R = axis_angle_matrix(np.array([0.0, 0.0, 1.0]), 0.4)
+    T = make_transform(R, [0.01, -0.005, -(np.asarray(part.mesh.vertices) @ R.T)[:, 2].min()])
+    obs, info = env.reset(seed=0, options={"poses": T[None]})
+    cameras, lights = observation_from_images(obs, u.recipe)
+    maps = compute_maps(obs["images"], cameras, lights, u.recipe.bin)
+    picks = region_picks(maps, cameras[0], "suction", u.recipe.bin, part_height=float(np.min(part.mesh.extents)))
+    assert picks
+    design = part.T_source_obj @ invert_transform(T)
+    x, y, z = (design[:3, :3] @ picks[0].point + design[:3, 3]) * 1000
+    assert z == pytest.approx(24.0, abs=2.0)  # the high top (x -30..5, y -20..20, the hole r 7 at x -12.5)
+    r = 1000 * DEFAULT_GRIPPER.cup_radius
+    assert -30 + r - 2 <= x <= 5 - r + 2 and abs(y) <= 20 - r + 2
+    assert np.hypot(x + 12.5, y) >= 7 + r - 2
+    assert picks[0].approach[2] < -np.cos(np.radians(10))
+    # the maps bear out a grasp planned on the true pose, not one 10 mm off in height or tilted 30 deg
+    from scenes.grasps import MeshRays, Pick, placed, plan
+    from vision.policy import confirmed, face_room
+
+    room = face_room(maps)
+    grasp = plan(part, T, "suction", MeshRays(placed(part, T, hulls=False)), limit=1)[0]
+    assert confirmed(grasp, maps, cameras[0], room)
+    assert not confirmed(Pick("suction", grasp.point + [0, 0, 0.01], grasp.approach), maps, cameras[0], room)
+    tilted = np.array([np.sin(np.radians(30)), 0.0, -np.cos(np.radians(30))])
+    assert not confirmed(Pick("suction", grasp.point, tilted), maps, cameras[0], room)
+    assert not confirmed(Pick("suction", np.array([-0.1, 0.07, 0.0]), grasp.approach), maps, cameras[0], room)
+    action = region_pick(maps, cameras[0], u.coding, u.recipe.bin, part_height=float(np.min(part.mesh.extents)))
+    obs, reward, terminated, truncated, info = env.step(action)
+    assert (reward, info["reason"], info["picked"]) == (1.0, "picked", 0)
