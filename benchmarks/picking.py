@@ -120,9 +120,9 @@ def report(results):
 
 
 def _sources(row):
-    """``model 5/5, maps 14/15``: successes over attempts per action source, or ``-``."""
+    """``maps 14/15; model 5/5``: successes over attempts per action source, or ``-``."""
     sources = row.get("sources") or {}
-    return ", ".join(f"{k} {v['successes']}/{v['attempts']}" for k, v in sorted(sources.items())) or "-"
+    return "; ".join(f"{k} {v['successes']}/{v['attempts']}" for k, v in sorted(sources.items())) or "-"
 
 
 def main(argv=None):

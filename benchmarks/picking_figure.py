@@ -70,7 +70,9 @@ def main(argv=None):
         (u0, v0), (u1, v1) = cam.project(np.stack([pick.point - 0.04 * pick.approach, pick.point]))[0]
         cv2.arrowedLine(image, (int(u0), int(v0)), (int(u1), int(v1)), (230, 40, 40), 2, cv2.LINE_AA, tipLength=0.3)
         obs, reward, terminated, truncated, info = env.step(action)
-        how = "planned on the recognised pose" if policy.last["planned"] else "from the maps alone"
+        how = {"model": "planned on the recognised pose", "maps": "from the maps alone",
+               "model, unconfirmed": "on the recognised pose, not borne out by the maps"}.get(
+                   policy.last.get("source"), "blind: nothing found")
         left = label(image, f"pick {k + 1}: {info['reason']} ({how})")
         view = env.render()
         top = view[:, : view.shape[1] // 2]

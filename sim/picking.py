@@ -245,8 +245,8 @@ def _lift(physics, bodies, tool, held, gripper):
 
     Once the tool and the held part are :data:`CLEAR_MARGIN` clear of every other part's box
     and the pile is at rest, the pile is set aside (:class:`_SetAside`): asleep and out of
-    collision, it is what Bullet would leave it, untouched, and the lift no longer pays for
-    it. It comes back the moment the held part drops towards it, and at the end."""
+    collision, as Bullet would leave a pile that nothing touches, and the lift no longer pays
+    for it. It comes back the step the held part comes near it, and at the end."""
     p, cid = physics.engine, physics.client_id
     q = matrix_to_quat(tool.R).tolist()
     dt = physics.settings.timestep
@@ -258,20 +258,22 @@ def _lift(physics, bodies, tool, held, gripper):
         p.changeDynamics(b, -1, activationState=p.ACTIVATION_STATE_SLEEP, physicsClientId=cid)
     aside = _SetAside(physics, rest, [tool.body, bodies[held.index]])
     lost = False
-    for k in range(lift_steps + hold_steps):
-        rise = min(gripper.lift_height, (k + 1) * dt * gripper.lift_speed)
-        p.changeConstraint(tool.constraint, (tool.origin + [0, 0, rise]).tolist(), q, maxForce=TOOL_FORCE,
-                           physicsClientId=cid)
-        physics.step()
-        if k % 4 != 3:
-            continue
-        if part is not None and not lost:
-            expected = (_body_pose(physics, tool.body) @ held.T_tool_body)[:3, 3]
-            if np.linalg.norm(expected - _body_pose(physics, part)[:3, 3]) > gripper.slip_distance:
-                p.removeConstraint(held.constraint, physicsClientId=cid)
-                lost = True
-        aside.update(allow=not lost)
-    aside.restore()
+    try:
+        for k in range(lift_steps + hold_steps):
+            rise = min(gripper.lift_height, (k + 1) * dt * gripper.lift_speed)
+            p.changeConstraint(tool.constraint, (tool.origin + [0, 0, rise]).tolist(), q, maxForce=TOOL_FORCE,
+                               physicsClientId=cid)
+            physics.step()
+            check = k % 4 == 3
+            if check and part is not None and not lost:
+                expected = (_body_pose(physics, tool.body) @ held.T_tool_body)[:3, 3]
+                if np.linalg.norm(expected - _body_pose(physics, part)[:3, 3]) > gripper.slip_distance:
+                    p.removeConstraint(held.constraint, physicsClientId=cid)
+                    lost = True
+            if check or aside.boxes is not None:  # while set aside, every step: a part dropped by the jaws
+                aside.update(allow=not lost)  # falls up to 3 cm in 4 steps
+    finally:
+        aside.restore()
     return (lift_steps + hold_steps) * dt, lost
 
 
@@ -286,17 +288,25 @@ class _SetAside:
     no box of the pile and every part of the pile moves slower than the settle speeds: it is
     put to sleep and its collisions are switched off, so Bullet neither integrates nor tests
     it (a tenth of the step's cost with 20 parts). A sleeping body that nothing touches does
-    not move, so this is what the full simulation does. It is restored (its collisions back
-    on, still asleep: Bullet wakes what is hit) when the lifted boxes come within half the
-    margin of the pile's, when ``allow`` is false (a grip let go), and at the end."""
+    not move; a part still creeping slower than the settle speeds is stopped where it is, as
+    :func:`settle` would call it settled. It is restored (its collisions back on, still
+    asleep: Bullet wakes what is hit) when the lifted boxes come within half the margin of
+    the pile's, when ``allow`` is false (a grip let go), and at the end; the caller checks
+    every step while it is set aside."""
 
     def __init__(self, physics, rest, lifted):
         self.physics, self.rest, self.lifted = physics, list(rest), list(lifted)
         self.boxes = None  # (N, 2, 3) the pile's boxes while it is set aside
 
     def _boxes(self, bodies):
+        """``(N, 2, 3)``: each body's box over all its links (the jaws' fingers hang below the palm)."""
         p, cid = self.physics.engine, self.physics.client_id
-        return np.array([p.getAABB(b, physicsClientId=cid) for b in bodies], dtype=np.float64).reshape(-1, 2, 3)
+        out = []
+        for b in bodies:
+            boxes = np.array([p.getAABB(b, link, physicsClientId=cid)
+                              for link in range(-1, p.getNumJoints(b, physicsClientId=cid))], dtype=np.float64)
+            out.append((boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)))
+        return np.array(out, dtype=np.float64).reshape(-1, 2, 3)
 
     def _near(self, pile, margin):
         lifted = self._boxes(self.lifted)

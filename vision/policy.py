@@ -235,8 +235,9 @@ def confirmed(pick, maps, camera, room, gripper=DEFAULT_GRIPPER):
     there, less :data:`ROOM_SLACK_PX`), at the planned depth (within :data:`CONFIRM_DEPTH`), with the needles there
     within :data:`CONFIRM_DEG` of the face's normal (the reverse approach)."""
     (uv,), (z_plan,) = camera.project(np.asarray(pick.point)[None])
-    u, v = int(round(uv[0])), int(round(uv[1]))
-    patch = _patch(maps, camera, room, u, v) if np.all(np.isfinite(uv)) else None
+    if z_plan <= 0 or not np.all(np.isfinite(uv)):
+        return False
+    patch = _patch(maps, camera, room, int(round(uv[0])), int(round(uv[1])))
     if patch is None:
         return False
     vv, uu, metres, z = patch

@@ -251,7 +251,8 @@ def test_run_policy_counts_successes_per_action_source():
             self.calls += 1
             if self.calls == 1:
                 self.last = {"source": "maps", "planned": True}
-                return env.unwrapped.coding.encode(Pick("suction", np.array([0.14, 0.09, 0.01]), np.array([0, 0, -1.0])))
+                corner = Pick("suction", np.array([0.14, 0.09, 0.01]), np.array([0, 0, -1.0]))
+                return env.unwrapped.coding.encode(corner)
             self.last = {"source": "model", "planned": True}
             return oracle(obs, info)
 

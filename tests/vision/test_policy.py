@@ -97,7 +97,8 @@ def test_a_pick_from_the_maps_alone_lands_on_the_lone_block_not_the_bin(env):
     assert not confirmed(Pick("suction", grasp.point + [0, 0, 0.01], grasp.approach), maps, cameras[0], room)
     tilted = np.array([np.sin(np.radians(30)), 0.0, -np.cos(np.radians(30))])
     assert not confirmed(Pick("suction", grasp.point, tilted), maps, cameras[0], room)
-    assert not confirmed(Pick("suction", np.array([-0.1, 0.07, 0.0]), grasp.approach), maps, cameras[0], room)
+    floor = np.array([-0.1, 0.07, 0.0])  # the bare floor: no region there, and stereo finds next to no depth
+    assert not confirmed(Pick("suction", floor, grasp.approach), maps, cameras[0], room)
     action = region_pick(maps, cameras[0], u.coding, u.recipe.bin, part_height=float(np.min(part.mesh.extents)))
     obs, reward, terminated, truncated, info = env.step(action)
     assert (reward, info["reason"], info["picked"]) == (1.0, "picked", 0)
