@@ -103,8 +103,13 @@ class Workers:
         self.close()
 
     def close(self):
-        """Stop the workers (again: nothing)."""
+        """Stop the workers (again: nothing). After a worker died, the others are killed first: one
+        killed while it held the pool's call queue leaves the others blocked on it for good, and
+        ``shutdown(wait=True)`` then waits for ever (seen once in 4 runs of the suite under load)."""
         if self.pool is not None:
+            if getattr(self.pool, "_broken", False):
+                for process in list(getattr(self.pool, "_processes", {}).values()):
+                    process.kill()
             self.pool.shutdown(wait=True, cancel_futures=True)
             self.pool = None
 
