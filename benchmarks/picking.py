@@ -57,16 +57,27 @@ def run_row(policy_name, part, gripper, bins, count, height, quality):
             "quality": quality if policy_name == "vision" else None, **summary}
 
 
-def speed(part, count, height):
-    """Steps per second of the env alone on oracle actions: ``state`` mode, and ``images``
-    mode with the ``preview`` re-render."""
+def speed(part, count, height, bins=3):
+    """Steps per second of the env alone on oracle actions: ``state`` mode over ``bins`` bins
+    with each gripper, and ``images`` mode with the ``preview`` re-render on bin 0 (suction)."""
+    out = {}
+    for key, mode, gripper, n in (("state", "state", "suction", bins), ("state_jaw", "state", "parallel_jaw", bins),
+                                  ("images", "images", "suction", 1)):
+        per_bin = [_steps_per_second(part, gripper, count, height, mode, b) for b in range(n)]
+        steps, seconds = sum(s for s, _ in per_bin), sum(t for _, t in per_bin)
+        out[key] = {"gripper": gripper, "steps": steps, "steps_per_s": steps / seconds,
+                    "bins": [round(s / t, 2) for s, t in per_bin]}
+    return {"part": part, "count": count, "height": height, **out}
+
+
+def _steps_per_second(part, gripper, count, height, mode, seed):
+    """``(steps, seconds in env.step)`` of one oracle episode on bin ``seed``."""
     from sim.policies import OraclePolicy
 
-    out = {}
-    for mode in ("state", "images"):
-        env = make_env(part, "suction", count, height, mode, "preview")
+    env = make_env(part, gripper, count, height, mode, "preview")
+    try:
         oracle = OraclePolicy(env)  # it reads info["state"], there in every mode
-        obs, info = env.reset(seed=0)
+        obs, info = env.reset(seed=seed)
         steps, seconds = 0, 0.0
         while True:
             action = oracle(None, info)
@@ -75,10 +86,9 @@ def speed(part, count, height):
             seconds += time.perf_counter() - t0
             steps += 1
             if terminated or truncated:
-                break
-        out[mode] = {"steps": steps, "steps_per_s": steps / seconds}
+                return steps, seconds
+    finally:
         env.close()
-    return {"part": part, "count": count, "height": height, **out}
 
 
 def report(results):
@@ -112,10 +122,12 @@ def report(results):
                      f"{'; ' + str(r['escaped']) + ' knocked out of the bin' if r.get('escaped') else ''} "
                      f"| {_sources(r)} | {r['env_s_per_step']:.2f} + {r['policy_s_per_step']:.2f} |")
     for s in results.get("speed", []):
-        lines += ["", f"Env speed ({s['part']}, {s['count']} parts, oracle actions): `state` mode "
-                      f"{s['state']['steps_per_s']:.1f} steps/s over {s['state']['steps']} steps; `images` mode "
-                      f"with the `preview` re-render {s['images']['steps_per_s']:.2f} steps/s over "
-                      f"{s['images']['steps']} steps."]
+        modes = [f"`state` mode, {s[k]['gripper']}: {s[k]['steps_per_s']:.1f} steps/s over {s[k]['steps']} steps "
+                 f"of {len(s[k].get('bins', [0]))} bins (per bin {', '.join(map(str, s[k].get('bins', [])))})"
+                 for k in ("state", "state_jaw") if k in s]
+        lines += ["", f"Env speed ({s['part']}, {s['count']} parts, oracle actions, time in `env.step`): "
+                      + "; ".join(modes) + f"; `images` mode with the `preview` re-render "
+                      f"{s['images']['steps_per_s']:.2f} steps/s over {s['images']['steps']} steps."]
     return "\n".join(lines) + "\n"
 
 

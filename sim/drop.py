@@ -348,11 +348,19 @@ def rebuild(result, parts):
     return build_world(result.recipe, result.instances, parts)
 
 
-def build_world(recipe, instances, parts, *, substeps=1):
+def build_world(recipe, instances, parts, *, substeps=1, physics=None):
     """:func:`rebuild` from the recipe and any pose snapshot (``instances``: sequence of
-    :class:`Instance`), with ``substeps`` Bullet substeps per step."""
+    :class:`Instance`), with ``substeps`` Bullet substeps per step. With ``physics`` (a
+    :class:`sim.physics.Physics` of the recipe's settings), that client is emptied
+    (:meth:`~sim.physics.Physics.reset`) and used: the world is the same as a new client's."""
     colors = _colors(recipe)
-    physics = Physics(recipe.physics, substeps=substeps)
+    if physics is None:
+        physics = Physics(recipe.physics, substeps=substeps)
+    elif physics.settings != recipe.physics:
+        raise ValueError(f"build_world: the physics client has settings {physics.settings}; "
+                         f"expected the recipe's {recipe.physics}")
+    else:
+        physics.reset(substeps=substeps)
     physics.add_bin(recipe.bin)
     bodies = [physics.add_part(parts[i.part], i.T_world_obj, color=colors[i.part]) for i in instances]
     return physics, bodies

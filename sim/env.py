@@ -146,6 +146,7 @@ class BinPickEnv(gym.Env):
 
     def close(self):
         self._state = None
+        self.physics.close()
         self._closed = True
 
     # -- helpers --------------------------------------------------------------------
@@ -163,6 +164,7 @@ class BinPickEnv(gym.Env):
         self.task = PickTask(recipe, obs_mode=t.obs_mode, quality=t.quality, pick_budget=t.pick_budget,
                              max_failures=t.max_failures, reward=t.reward_mode, success_lift=t.success_lift)
         self._parts = {pc.part: load_part(pc.part, units=pc.units, density=pc.density) for pc in recipe.parts}
+        self.physics.close()
         self.physics = PilePhysics(recipe, self._parts, self.physics.gripper)
         self.observation_space = self.task.observation_space()
 

@@ -57,16 +57,26 @@ class Physics:
         self._p = _pybullet()
         self.settings = settings
         self._cid = self._p.connect(self._p.DIRECT)
+        self._inertial = {}  # id(part) -> (part, mesh hash, mass, moments, T_principal_obj): kept across resets
+        self.reset(substeps=substeps)
+
+    def reset(self, *, substeps=None):
+        """Empty the world, as a freshly connected client: the settings' engine parameters
+        (``substeps`` Bullet substeps per step; None keeps the last), no bodies, no shapes.
+        Cheaper than a new client (a pybullet connection costs 3-20 ms here)."""
         p, cid = self._p, self._cid
+        if substeps is not None:
+            self._substeps = int(substeps)
+        settings = self.settings
         p.resetSimulation(physicsClientId=cid)
         p.setGravity(0, 0, -9.81, physicsClientId=cid)
         p.setPhysicsEngineParameter(
             fixedTimeStep=settings.timestep, numSolverIterations=settings.solver_iterations,
             deterministicOverlappingPairs=1, enableConeFriction=int(settings.cone_friction),
-            contactBreakingThreshold=settings.contact_breaking_threshold, numSubSteps=int(substeps),
+            contactBreakingThreshold=settings.contact_breaking_threshold, numSubSteps=self._substeps,
             physicsClientId=cid,
         )
-        self._shapes = {}  # mesh hash -> (collision id, visual id, T_principal_obj)
+        self._shapes = {}  # mesh hash -> (collision id, visual id)
         self.bodies = []  # body ids of parts, in insertion order
         self.bin_bodies = []
         self._T_principal_obj = {}  # part body id -> T_principal_obj
@@ -124,16 +134,16 @@ class Physics:
     def add_part(self, part, T_world_obj, *, color=(0.8, 0.8, 0.8, 1.0)):
         """Add one rigid instance of ``part`` at ``T_world_obj`` ((4, 4)); returns its body id."""
         p, cid = self._p, self._cid
-        col, vis, T_principal_obj = self._shape(part, color)
+        _, key, mass, moments, T_principal_obj = self._inertia_of(part)
+        col, vis = self._shape(part, key, T_principal_obj, color)
         T_world_body = np.asarray(T_world_obj) @ invert_transform(T_principal_obj)
-        moments, _ = part.principal
         body = p.createMultiBody(
-            baseMass=part.mass, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
+            baseMass=mass, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
             basePosition=T_world_body[:3, 3].tolist(),
             baseOrientation=matrix_to_quat(T_world_body[:3, :3]).tolist(),
             useMaximalCoordinates=True, physicsClientId=cid,
         )
-        p.changeDynamics(body, -1, mass=part.mass, localInertiaDiagonal=moments.tolist(), physicsClientId=cid)
+        p.changeDynamics(body, -1, mass=mass, localInertiaDiagonal=moments, physicsClientId=cid)
         self._set_contact(body)
         p.changeDynamics(body, -1, linearDamping=self.settings.linear_damping,
                          angularDamping=self.settings.angular_damping,
@@ -148,12 +158,19 @@ class Physics:
                                spinningFriction=s.spinning_friction, restitution=s.restitution,
                                physicsClientId=self._cid)
 
-    def _shape(self, part, color):
-        key = part.mesh_hash
+    def _inertia_of(self, part):
+        """``(part, mesh hash, mass, moments list, T_principal_obj)``, worked out once per part."""
+        entry = self._inertial.get(id(part))
+        if entry is None or entry[0] is not part:
+            moments, T_obj_principal = part.principal
+            entry = (part, part.mesh_hash, part.mass, moments.tolist(), invert_transform(T_obj_principal))
+            self._inertial[id(part)] = entry
+        return entry
+
+    def _shape(self, part, key, T_principal_obj, color):
+        """``(collision shape, visual shape)`` of ``part`` (mesh hash ``key``) in this world."""
         if key not in self._shapes:
             p, cid = self._p, self._cid
-            _, T_obj_principal = part.principal
-            T_principal_obj = invert_transform(T_obj_principal)
             frame = dict(
                 collisionFramePosition=[0.0, 0.0, 0.0],
                 collisionFrameOrientation=matrix_to_quat(T_principal_obj[:3, :3]).tolist(),
@@ -165,7 +182,7 @@ class Physics:
                 visualFramePosition=[0.0, 0.0, 0.0], visualFrameOrientation=frame["collisionFrameOrientation"],
                 physicsClientId=cid,
             )
-            self._shapes[key] = (col, vis, T_principal_obj)
+            self._shapes[key] = (col, vis)
         return self._shapes[key]
 
     # -- stepping and reading ---------------------------------------------------------

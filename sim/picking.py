@@ -25,6 +25,10 @@ Then the tool lifts straight up by :attr:`Gripper.lift_height` and holds for
 and is still held, and no other part rose more than :attr:`Gripper.other_lift_limit`
 (``lifted_two``). The picked part leaves the world; the tool is removed, whatever it held is
 let go, and the pile settles again (:func:`settle`).
+
+From the grasp on, the parts that nothing moving comes near are held still
+(:class:`sim.still.StillPile`): the pile is one island of touching bodies, which Bullet would
+otherwise integrate and solve whole while the tool wakes any of it.
 """
 
 import math
@@ -35,6 +39,7 @@ import numpy as np
 from scenes.grasps import DEFAULT_GRIPPER  # the rules: scenes.grasps.Gripper
 from scenes.transforms import invert_transform, make_transform, matrix_to_quat, quat_to_matrix
 from sim.drop import pose_speeds
+from sim.still import StillPile
 
 REASONS = ("picked", "collision", "nothing_there", "no_seal", "slipped", "lifted_two")
 TOOL_FORCE = 500.0  # N: the arm's hold on the tool
@@ -115,12 +120,16 @@ def simulate_pick(physics, bodies, pick, gripper=DEFAULT_GRIPPER):
     if wall:
         return PickOutcome(False, "collision", cycle_time=approach_time)
     grasp = _suction_grasp if pick.kind == "suction" else _jaw_grasp
-    failed, tool, held = grasp(physics, bodies, pick, gripper, travel, hits)
+    failed, tool, held, still = grasp(physics, bodies, pick, gripper, travel, hits)
     if failed is not None:
         failed = PickOutcome(False, failed.reason, failed.target, cycle_time=approach_time + failed.cycle_time,
                              touched=tool is not None)
-        return _end(physics, bodies, failed, gripper, tool)
-    lift_time, lost = _lift(physics, bodies, tool, held, gripper)
+        return _end(physics, bodies, failed, gripper, tool, still)
+    try:
+        lift_time, lost = _lift(physics, bodies, tool, held, gripper, still)
+    except BaseException:
+        still.restore()
+        raise
     rise = physics.poses(bodies)[:, 2, 3] - start_z
     target = held.index
     others = tuple(int(i) for i in np.nonzero(rise > gripper.other_lift_limit)[0] if i != target)
@@ -131,7 +140,7 @@ def simulate_pick(physics, bodies, pick, gripper=DEFAULT_GRIPPER):
         result = PickOutcome(False, "lifted_two", target, others, cycle, float(rise[target]), True)
     else:
         result = PickOutcome(True, "picked", target, (), cycle, float(rise[target]), True)
-    return _end(physics, bodies, result, gripper, tool)
+    return _end(physics, bodies, result, gripper, tool, still)
 
 
 @dataclass
@@ -151,15 +160,15 @@ class _Held:
 
 
 def _suction_grasp(physics, bodies, pick, gripper, travel, hits):
-    """``(failure or None, _Tool or None, _Held or None)``."""
+    """``(failure or None, _Tool or None, _Held or None, sim.still.StillPile or None)``."""
     p, cid = physics.engine, physics.client_id
     centre = hits[0]
     index = {b: i for i, b in enumerate(bodies)}
     if centre[0] not in index or centre[1] > gripper.start_distance + gripper.overshoot + gripper.seal_tolerance:
-        return PickOutcome(False, "nothing_there"), None, None
+        return PickOutcome(False, "nothing_there"), None, None, None
     target = index[centre[0]]
     if centre[1] > travel + gripper.seal_tolerance:  # the rim landed on something nearer
-        return PickOutcome(False, "no_seal", target), None, None
+        return PickOutcome(False, "no_seal", target), None, None, None
     d = np.asarray(pick.approach)
     sealed = all(h[0] == centre[0] and abs(h[1] - centre[1]) <= gripper.seal_tolerance for h in hits[1:])
     if sealed:  # the surface under the rim: the plane through the rim's hits (pybullet's hit normals on
@@ -168,7 +177,7 @@ def _suction_grasp(physics, bodies, pick, gripper, travel, hits):
         cone = math.degrees(math.acos(min(1.0, abs(float(normal @ d)))))
         sealed = cone <= gripper.seal_cone_deg
     if not sealed:
-        return PickOutcome(False, "no_seal", target), None, None
+        return PickOutcome(False, "no_seal", target), None, None, None
     R = pick.tool_frame()
     tip = np.asarray(pick.point) - d * gripper.start_distance + d * centre[1]
     col = p.createCollisionShape(p.GEOM_CYLINDER, radius=gripper.cup_radius, height=0.1,
@@ -184,13 +193,15 @@ def _suction_grasp(physics, bodies, pick, gripper, travel, hits):
                              parentFrameOrientation=matrix_to_quat(T_tool_body[:3, :3]).tolist(),
                              physicsClientId=cid)
     p.changeConstraint(con, maxForce=gripper.suction_force, physicsClientId=cid)
-    physics.step(_steps(physics, SUCTION_DWELL))  # the cup evacuates
-    return None, tool, _Held(target, SUCTION_DWELL, con, T_tool_body)
+    still = StillPile(physics, bodies, [tool.body, part])
+    still.start()
+    still.step(_steps(physics, SUCTION_DWELL))  # the cup evacuates
+    return None, tool, _Held(target, SUCTION_DWELL, con, T_tool_body), still
 
 
 def _jaw_grasp(physics, bodies, pick, gripper, travel, hits):
-    """``(failure or None, _Tool, _Held or None)``: the gripper placed where the sweep stopped,
-    its fingers closed."""
+    """``(failure or None, _Tool, _Held or None, sim.still.StillPile)``: the gripper placed where
+    the sweep stopped, its fingers closed."""
     p, cid = physics.engine, physics.client_id
     R = pick.tool_frame()
     d = np.asarray(pick.approach)
@@ -214,21 +225,22 @@ def _jaw_grasp(physics, bodies, pick, gripper, travel, hits):
     tool = _tool(physics, body, R, base)
     for link in (-1, 0, 1):
         p.changeDynamics(body, link, lateralFriction=gripper.finger_friction, physicsClientId=cid)
-    for b in bodies:
-        p.changeDynamics(b, -1, activationState=p.ACTIVATION_STATE_WAKE_UP, physicsClientId=cid)
+    still = StillPile(physics, bodies, [body])
+    still.start()  # the parts near the fingers keep their mass, woken
     for j in (0, 1):
         p.setJointMotorControl2(body, j, p.VELOCITY_CONTROL, targetVelocity=0.2, force=gripper.grip_force,
                                 physicsClientId=cid)
-    physics.step(_steps(physics, gripper.close_time))
+    still.step(_steps(physics, gripper.close_time))
     gap = pick.width - sum(p.getJointState(body, j, physicsClientId=cid)[0] for j in (0, 1))
     touching = [set(c[2] for c in p.getContactPoints(bodyA=body, linkIndexA=j, physicsClientId=cid)) for j in (0, 1)]
     between = [i for i, b in enumerate(bodies) if b in touching[0] and b in touching[1]]
     if gap <= 0.001 or not between:
-        return PickOutcome(False, "nothing_there", cycle_time=gripper.close_time), tool, None
+        return PickOutcome(False, "nothing_there", cycle_time=gripper.close_time), tool, None, still
     if len(between) > 1:  # the one nearest the grasp centre
         z = physics.poses([bodies[i] for i in between])[:, :3, 3]
         between = [between[int(np.argmin(np.linalg.norm(z - centre, axis=1)))]]
-    return None, tool, _Held(between[0], gripper.close_time)
+    still.add_mover(bodies[between[0]])
+    return None, tool, _Held(between[0], gripper.close_time), still
 
 
 def _tool(physics, body, R, origin):
@@ -240,134 +252,65 @@ def _tool(physics, body, R, origin):
     return _Tool(body, con, np.asarray(origin, dtype=np.float64), R)
 
 
-def _lift(physics, bodies, tool, held, gripper):
+def _lift(physics, bodies, tool, held, gripper, still):
     """Lift the tool straight up and hold; ``(seconds, lost)``: lost when a suction grip slipped.
-
-    Once the tool and the held part are :data:`CLEAR_MARGIN` clear of every other part's box
-    and the pile is at rest, the pile is set aside (:class:`_SetAside`): asleep and out of
-    collision, as Bullet would leave a pile that nothing touches, and the lift no longer pays
-    for it. It comes back the step the held part comes near it, and at the end."""
+    The parts nothing moving comes near are held still (:class:`sim.still.StillPile`)."""
     p, cid = physics.engine, physics.client_id
     q = matrix_to_quat(tool.R).tolist()
     dt = physics.settings.timestep
     lift_steps = _steps(physics, gripper.lift_height / gripper.lift_speed)
     hold_steps = _steps(physics, gripper.hold_time)
     part = bodies[held.index] if held.constraint >= 0 else None
-    rest = [b for i, b in enumerate(bodies) if i != held.index]
-    for b in rest:  # the pile rests until something touches it (Bullet wakes what is hit)
-        p.changeDynamics(b, -1, activationState=p.ACTIVATION_STATE_SLEEP, physicsClientId=cid)
-    aside = _SetAside(physics, rest, [tool.body, bodies[held.index]])
+    offset = held.T_tool_body[:3, 3].tolist() if part is not None else None  # where the part's base sits on the cup
     lost = False
-    try:
-        for k in range(lift_steps + hold_steps):
-            rise = min(gripper.lift_height, (k + 1) * dt * gripper.lift_speed)
-            p.changeConstraint(tool.constraint, (tool.origin + [0, 0, rise]).tolist(), q, maxForce=TOOL_FORCE,
-                               physicsClientId=cid)
-            physics.step()
-            check = k % 4 == 3
-            if check and part is not None and not lost:
-                expected = (_body_pose(physics, tool.body) @ held.T_tool_body)[:3, 3]
-                if np.linalg.norm(expected - _body_pose(physics, part)[:3, 3]) > gripper.slip_distance:
-                    p.removeConstraint(held.constraint, physicsClientId=cid)
-                    lost = True
-            if check or aside.boxes is not None:  # while set aside, every step: a part dropped by the jaws
-                aside.update(allow=not lost)  # falls up to 3 cm in 4 steps
-    finally:
-        aside.restore()
+    still.wake()
+    for k in range(lift_steps + hold_steps):
+        rise = min(gripper.lift_height, (k + 1) * dt * gripper.lift_speed)
+        p.changeConstraint(tool.constraint, (tool.origin + [0, 0, rise]).tolist(), q, maxForce=TOOL_FORCE,
+                           physicsClientId=cid)
+        still.step()
+        if k % 4 == 3 and part is not None and not lost:
+            at, turn = p.getBasePositionAndOrientation(tool.body, physicsClientId=cid)
+            expected = p.multiplyTransforms(at, turn, offset, [0, 0, 0, 1], physicsClientId=cid)[0]
+            where = p.getBasePositionAndOrientation(part, physicsClientId=cid)[0]
+            if math.dist(expected, where) > gripper.slip_distance:
+                p.removeConstraint(held.constraint, physicsClientId=cid)
+                lost = True
     return (lift_steps + hold_steps) * dt, lost
 
 
-CLEAR_MARGIN = 0.02  # m: a held part this far from every other part's bounding box cannot touch it
-
-
-class _SetAside:
-    """The pile (``rest``) out of the simulation while the ``lifted`` bodies (the tool and what
-    it holds) are clear of it.
-
-    Set aside only when the lifted bodies' bounding boxes, grown by :data:`CLEAR_MARGIN`, meet
-    no box of the pile and every part of the pile moves slower than the settle speeds: it is
-    put to sleep and its collisions are switched off, so Bullet neither integrates nor tests
-    it (a tenth of the step's cost with 20 parts). A sleeping body that nothing touches does
-    not move; a part still creeping slower than the settle speeds is stopped where it is, as
-    :func:`settle` would call it settled. It is restored (its collisions back on, still
-    asleep: Bullet wakes what is hit) when the lifted boxes come within half the margin of
-    the pile's, when ``allow`` is false (a grip let go), and at the end; the caller checks
-    every step while it is set aside."""
-
-    def __init__(self, physics, rest, lifted):
-        self.physics, self.rest, self.lifted = physics, list(rest), list(lifted)
-        self.boxes = None  # (N, 2, 3) the pile's boxes while it is set aside
-
-    def _boxes(self, bodies):
-        """``(N, 2, 3)``: each body's box over all its links (the jaws' fingers hang below the palm)."""
-        p, cid = self.physics.engine, self.physics.client_id
-        out = []
-        for b in bodies:
-            boxes = np.array([p.getAABB(b, link, physicsClientId=cid)
-                              for link in range(-1, p.getNumJoints(b, physicsClientId=cid))], dtype=np.float64)
-            out.append((boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)))
-        return np.array(out, dtype=np.float64).reshape(-1, 2, 3)
-
-    def _near(self, pile, margin):
-        lifted = self._boxes(self.lifted)
-        lo, hi = lifted[:, None, 0] - margin, lifted[:, None, 1] + margin  # (L, 1, 3)
-        return bool(np.any(np.all((lo <= pile[None, :, 1]) & (hi >= pile[None, :, 0]), axis=2)))
-
-    def update(self, *, allow=True):
-        if self.boxes is not None:
-            if not allow or self._near(self.boxes, CLEAR_MARGIN / 2):
-                self.restore()
-            return
-        if not allow or not self.rest:
-            return
-        pile = self._boxes(self.rest)
-        if self._near(pile, CLEAR_MARGIN):
-            return
-        p, cid, s = self.physics.engine, self.physics.client_id, self.physics.settings
-        for b in self.rest:
-            lin, ang = p.getBaseVelocity(b, physicsClientId=cid)
-            if np.linalg.norm(lin) >= s.settle_linear_speed or np.linalg.norm(ang) >= s.settle_angular_speed:
-                return
-        for b in self.rest:
-            p.changeDynamics(b, -1, activationState=p.ACTIVATION_STATE_SLEEP, physicsClientId=cid)
-            p.setCollisionFilterGroupMask(b, -1, 0, 0, physicsClientId=cid)
-        self.boxes = pile
-
-    def restore(self):
-        if self.boxes is None:
-            return
-        p, cid = self.physics.engine, self.physics.client_id
-        for b in self.rest:  # pybullet's own group and mask of a dynamic body
-            p.setCollisionFilterGroupMask(b, -1, DYNAMIC_GROUP, DYNAMIC_MASK, physicsClientId=cid)
-        self.boxes = None
-
-
-DYNAMIC_GROUP, DYNAMIC_MASK = 1, -1  # btBroadphaseProxy::DefaultFilter, AllFilter
-
-
-def _end(physics, bodies, outcome, gripper, tool):
-    """Remove the tool (and the picked part), let the rest settle; returns ``outcome``."""
+def _end(physics, bodies, outcome, gripper, tool, still):
+    """Remove the tool (and the picked part), let the rest settle (the parts nothing moving
+    comes near held still); returns ``outcome`` with every part dynamic again."""
     p, cid = physics.engine, physics.client_id
     if tool is not None:
         p.removeBody(tool.body, physicsClientId=cid)
+        still.remove(tool.body)
     if outcome.success:
         p.removeBody(bodies[outcome.target], physicsClientId=cid)
+        if still is not None:
+            still.remove(bodies[outcome.target])
     rest = [b for i, b in enumerate(bodies) if not (outcome.success and i == outcome.target)]
     if tool is not None:
-        settle(physics, rest, gripper.settle_time)
+        try:
+            settle(physics, rest, gripper.settle_time, still=still)
+        finally:
+            still.restore()
     return outcome
 
 
-def settle(physics, bodies, max_time):
+def settle(physics, bodies, max_time, *, still=None):
     """Step until every body in ``bodies`` moved slower than the settings' settle speeds
-    over their hold time, or ``max_time`` simulated seconds passed; returns the seconds."""
+    over their hold time, or ``max_time`` simulated seconds passed; returns the seconds.
+    With ``still`` (sim.still.StillPile), it steps the world and holds still what it may."""
     s = physics.settings
     every = max(1, int(round(0.02 / s.timestep)))
     hold = max(1, int(math.ceil(s.settle_hold_time / (every * s.timestep) - 1e-9)))
     history = [physics.poses(bodies)]
     steps = 0
+    step = physics.step if still is None else still.step
     while steps * s.timestep < max_time:
-        physics.step(every)
+        step(every)
         steps += every
         history = (history + [physics.poses(bodies)])[-hold - 1:]
         if len(history) > hold:

@@ -1,9 +1,11 @@
 """The env's Physics: a pile as a pose snapshot, and the pybullet worlds built from it.
 
 Every operation builds a fresh world from the snapshot (:func:`sim.drop.build_world`),
-acts, reads the new snapshot back and closes the world. pybullet's ``restoreState`` is not
-deterministic afterwards; a world rebuilt from poses is, so the same snapshot and pick give
-the same outcome in any process, and an episode replays from its seed and actions.
+acts and reads the new snapshot back. pybullet's ``restoreState`` is not deterministic
+afterwards; a world rebuilt from poses is, so the same snapshot and pick give the same
+outcome in any process, and an episode replays from its seed and actions. The picks reuse
+one pybullet client, emptied before each (:meth:`sim.physics.Physics.reset`: the same world,
+bit for bit, as a new client's, without the connection's cost).
 """
 
 from dataclasses import dataclass
@@ -12,6 +14,7 @@ import numpy as np
 
 from scenes.grasps import DEFAULT_GRIPPER
 from sim.drop import Instance, build_world, drop, substeps_for
+from sim.physics import Physics
 from sim.picking import simulate_pick
 
 
@@ -49,6 +52,7 @@ class PilePhysics:
         self.parts = parts
         self.gripper = gripper
         self._substeps = substeps_for(parts.values())
+        self._client = None  # sim.physics.Physics the picks reuse; close() closes it
 
     def drop(self, seed):
         """``(Snapshot, sim.drop.DropResult)`` of the recipe dropped with ``seed``."""
@@ -64,21 +68,31 @@ class PilePhysics:
         simulated on ``snapshot``; the outcome's ``target`` and ``lifted`` index ``snapshot``.
         Parts the pick knocked out of the bin (their centre of mass off its inner footprint) leave
         the snapshot: no action reaches them; ``escaped`` holds their drop ids."""
-        physics, bodies = self.world(snapshot)
+        if self._client is None:
+            self._client = Physics(self.recipe.physics, substeps=self._substeps)
         try:
+            physics, bodies = build_world(self.recipe, snapshot.instances, self.parts, substeps=self._substeps,
+                                          physics=self._client)
             outcome = simulate_pick(physics, bodies, pick, self.gripper)
             if not outcome.touched:  # decided by the sweep alone: nothing moved
                 return outcome, snapshot, ()
             keep = [i for i in range(len(bodies)) if not (outcome.success and i == outcome.target)]
             poses = physics.poses([bodies[i] for i in keep])
-        finally:
-            physics.close()
+        except BaseException:  # the world is half built or half simulated: the next pick connects afresh
+            self.close()
+            raise
         lx, ly, _ = self.recipe.bin.inner_size
         inside = (np.abs(poses[:, 0, 3]) < lx / 2) & (np.abs(poses[:, 1, 3]) < ly / 2)
         escaped = tuple(snapshot.ids[i] for i, ok in zip(keep, inside) if not ok)
         kept = [(i, T) for i, T, ok in zip(keep, poses, inside) if ok]
         after = tuple(Instance(n, snapshot.instances[i].part, T) for n, (i, T) in enumerate(kept))
         return outcome, Snapshot(after, tuple(snapshot.ids[i] for i, _ in kept)), escaped
+
+    def close(self):
+        """Close the client the picks reuse (harmless twice; a later pick connects again)."""
+        if self._client is not None:
+            self._client.close()
+            self._client = None
 
     def view(self, snapshot, *, width=320, height=240):
         """``(H, 2W, 3) uint8``: pybullet's top and oblique views of the pile (``sim.preview``)."""

@@ -126,63 +126,32 @@ def test_the_same_snapshot_and_pick_give_the_same_outcome(block):
     assert np.array_equal(first[2], second[2])
 
 
-def test_the_pile_set_aside_under_a_lifted_part_comes_back_before_the_part_reaches_it(block):
-    """sim.picking._SetAside: a block dropped from 15 cm (the lift's height) over a resting one
-    lands on it (the pile is restored at half the margin, checked every step as ``_lift``
-    does while it is set aside, not fallen through), and the resting one did not move while it
-    was set aside."""
-    from sim.picking import CLEAR_MARGIN, _SetAside
-
-    low, high = _flat(block), _flat(block, z=0.024 + 0.15)
-    physics, (a, b) = build_world(RECIPE, [Instance(0, "holed_block", low), Instance(1, "holed_block", high)],
-                                  {"holed_block": block})
-    try:
-        p, cid = physics.engine, physics.client_id
-        p.changeDynamics(a, -1, activationState=p.ACTIVATION_STATE_SLEEP, physicsClientId=cid)
-        aside = _SetAside(physics, [a], [b])
-        aside.update()
-        assert aside.boxes is not None  # 15 cm over it: the resting block is set aside
-        resting = physics.pose(a)
-        gaps, at_restore = [], None
-        for k in range(360):
-            physics.step()
-            held = aside.boxes is not None
-            if k % 4 == 3 or held:
-                gap = p.getAABB(b, physicsClientId=cid)[0][2] - p.getAABB(a, physicsClientId=cid)[1][2]
-                aside.update()
-                if held and aside.boxes is None:
-                    at_restore = physics.pose(a)
-                gaps.append((held, gap))
-        assert at_restore is not None and aside.boxes is None  # restored
-        assert all(gap >= CLEAR_MARGIN / 2 - 0.008 for held, gap in gaps if held)  # 1.7 m/s: 7 mm a step
-        assert np.array_equal(at_restore, resting)  # asleep and out of collision, it did not move
-        assert physics.pose(b)[2, 3] == pytest.approx(high[2, 3] - 0.15, abs=0.003)  # on the low block's top
-    finally:
-        physics.close()
-
-
-def test_the_pile_collides_again_after_a_pick_that_set_it_aside(block):
-    """The block left in the bin after the other is picked is hit by a ray again (a body out
-    of collision is not), and the pick set it aside on the way."""
-    import sim.picking as picking
+def test_the_pile_is_dynamic_and_collides_again_after_a_pick_that_held_it_still(block):
+    """The block left in the bin after the other is picked has its mass back and is hit by a ray
+    again (a part held still meets the dynamic bodies only), and the pick held it still on the way."""
+    import sim.still as still
 
     instances = [Instance(0, "holed_block", _flat(block)), Instance(1, "holed_block", _flat(block, x=-0.09, y=0.05))]
     seen = []
-    update = picking._SetAside.update
+    update = still.StillPile.update
 
-    def spy(self, **kw):
-        update(self, **kw)
-        seen.append(self.boxes is not None)
+    def spy(self):
+        update(self)
+        seen.append(self.still)
 
     physics, bodies = build_world(RECIPE, instances, {"holed_block": block})
     try:
-        picking._SetAside.update = spy
+        p, cid = physics.engine, physics.client_id
+        mass, _, inertia = p.getDynamicsInfo(bodies[1], -1, physicsClientId=cid)[:3]
+        still.StillPile.update = spy
         pick = Pick("suction", _design(block, instances[0].T_world_obj, (17.5, 0, 12)), DOWN)
         outcome = simulate_pick(physics, bodies, pick)
-        assert outcome.success and any(seen)
+        assert outcome.success and [bodies[1]] in seen
+        assert p.getDynamicsInfo(bodies[1], -1, physicsClientId=cid)[0] == mass
+        assert p.getDynamicsInfo(bodies[1], -1, physicsClientId=cid)[2] == inertia
         top = _design(block, instances[1].T_world_obj, (-25, 10, 30))
-        hit = physics.engine.rayTest(top.tolist(), (top - [0, 0, 0.1]).tolist(), physicsClientId=physics.client_id)
+        hit = p.rayTest(top.tolist(), (top - [0, 0, 0.1]).tolist(), physicsClientId=cid)
         assert hit[0][0] == bodies[1]
     finally:
-        picking._SetAside.update = update
+        still.StillPile.update = update
         physics.close()
