@@ -348,14 +348,15 @@ def rebuild(result, parts):
     return build_world(result.recipe, result.instances, parts)
 
 
-def build_world(recipe, instances, parts, *, substeps=1, physics=None):
+def build_world(recipe, instances, parts, *, substeps=None, physics=None):
     """:func:`rebuild` from the recipe and any pose snapshot (``instances``: sequence of
-    :class:`Instance`), with ``substeps`` Bullet substeps per step. With ``physics`` (a
-    :class:`sim.physics.Physics` of the recipe's settings), that client is emptied
-    (:meth:`~sim.physics.Physics.reset`) and used: the world is the same as a new client's."""
+    :class:`Instance`), with ``substeps`` Bullet substeps per step (None: 1, or the client's).
+    With ``physics`` (a :class:`sim.physics.Physics` of the recipe's settings), that client is
+    emptied (:meth:`~sim.physics.Physics.reset`) and used: the world is the same as a new
+    client's."""
     colors = _colors(recipe)
     if physics is None:
-        physics = Physics(recipe.physics, substeps=substeps)
+        physics = Physics(recipe.physics, substeps=1 if substeps is None else substeps)
     elif physics.settings != recipe.physics:
         raise ValueError(f"build_world: the physics client has settings {physics.settings}; "
                          f"expected the recipe's {recipe.physics}")

@@ -10,6 +10,7 @@ and the diagonal inertia set from trimesh is exact. Ground truth is then
 
 import os
 import sys
+import weakref
 
 import numpy as np
 
@@ -38,6 +39,13 @@ def _pybullet():
     return pybullet
 
 
+def _disconnect(p, cid):
+    try:
+        p.disconnect(physicsClientId=cid)
+    except p.error:  # already gone (pybullet at exit)
+        pass
+
+
 FLOOR_THICKNESS = 0.05  # m: a thin plate falling edge-first crossed a 10 mm floor in one step
 
 
@@ -57,6 +65,7 @@ class Physics:
         self._p = _pybullet()
         self.settings = settings
         self._cid = self._p.connect(self._p.DIRECT)
+        self._finalizer = weakref.finalize(self, _disconnect, self._p, self._cid)  # a client nobody closed
         self._inertial = {}  # id(part) -> (part, mesh hash, mass, moments, T_principal_obj): kept across resets
         self.reset(substeps=substeps)
 
@@ -65,6 +74,8 @@ class Physics:
         (``substeps`` Bullet substeps per step; None keeps the last), no bodies, no shapes.
         Cheaper than a new client (a pybullet connection costs 3-20 ms here)."""
         p, cid = self._p, self._cid
+        if cid is None:
+            raise ValueError("Physics.reset: the client is closed; make a new Physics")
         if substeps is not None:
             self._substeps = int(substeps)
         settings = self.settings
@@ -84,6 +95,7 @@ class Physics:
     # -- lifetime -----------------------------------------------------------------
     def close(self):
         if self._cid is not None:
+            self._finalizer.detach()
             self._p.disconnect(physicsClientId=self._cid)
             self._cid = None
 

@@ -120,27 +120,32 @@ def simulate_pick(physics, bodies, pick, gripper=DEFAULT_GRIPPER):
     if wall:
         return PickOutcome(False, "collision", cycle_time=approach_time)
     grasp = _suction_grasp if pick.kind == "suction" else _jaw_grasp
-    failed, tool, held, still = grasp(physics, bodies, pick, gripper, travel, hits)
-    if failed is not None:
-        failed = PickOutcome(False, failed.reason, failed.target, cycle_time=approach_time + failed.cycle_time,
-                             touched=tool is not None)
-        return _end(physics, bodies, failed, gripper, tool, still)
-    try:
+    still = StillPile(physics, bodies, [])
+    try:  # whatever happens, the pile is left dynamic
+        failed, tool, held = grasp(physics, bodies, pick, gripper, travel, hits, still)
+        if failed is not None:
+            failed = PickOutcome(False, failed.reason, failed.target, cycle_time=approach_time + failed.cycle_time,
+                                 touched=tool is not None)
+            return _end(physics, bodies, failed, gripper, tool, still)
         lift_time, lost = _lift(physics, bodies, tool, held, gripper, still)
-    except BaseException:
+        return _end(physics, bodies, _judged(physics, bodies, held, lost, start_z, gripper,
+                                             approach_time + held.grasp_time + lift_time), gripper, tool, still)
+    finally:
         still.restore()
-        raise
+
+
+def _judged(physics, bodies, held, lost, start_z, gripper, cycle):
+    """:class:`PickOutcome` of a lift that held ``held`` (``lost``: the grip let go)."""
     rise = physics.poses(bodies)[:, 2, 3] - start_z
     target = held.index
     others = tuple(int(i) for i in np.nonzero(rise > gripper.other_lift_limit)[0] if i != target)
-    cycle = approach_time + held.grasp_time + lift_time
     if lost or rise[target] < gripper.success_lift:
         result = PickOutcome(False, "slipped", target, others, cycle, float(rise[target]), True)
     elif others:
         result = PickOutcome(False, "lifted_two", target, others, cycle, float(rise[target]), True)
     else:
         result = PickOutcome(True, "picked", target, (), cycle, float(rise[target]), True)
-    return _end(physics, bodies, result, gripper, tool, still)
+    return result
 
 
 @dataclass
@@ -159,16 +164,17 @@ class _Held:
     T_tool_body: np.ndarray = None
 
 
-def _suction_grasp(physics, bodies, pick, gripper, travel, hits):
-    """``(failure or None, _Tool or None, _Held or None, sim.still.StillPile or None)``."""
+def _suction_grasp(physics, bodies, pick, gripper, travel, hits, still):
+    """``(failure or None, _Tool or None, _Held or None)``; ``still`` (sim.still.StillPile)
+    holds the pile still from the grasp on."""
     p, cid = physics.engine, physics.client_id
     centre = hits[0]
     index = {b: i for i, b in enumerate(bodies)}
     if centre[0] not in index or centre[1] > gripper.start_distance + gripper.overshoot + gripper.seal_tolerance:
-        return PickOutcome(False, "nothing_there"), None, None, None
+        return PickOutcome(False, "nothing_there"), None, None
     target = index[centre[0]]
     if centre[1] > travel + gripper.seal_tolerance:  # the rim landed on something nearer
-        return PickOutcome(False, "no_seal", target), None, None, None
+        return PickOutcome(False, "no_seal", target), None, None
     d = np.asarray(pick.approach)
     sealed = all(h[0] == centre[0] and abs(h[1] - centre[1]) <= gripper.seal_tolerance for h in hits[1:])
     if sealed:  # the surface under the rim: the plane through the rim's hits (pybullet's hit normals on
@@ -177,7 +183,7 @@ def _suction_grasp(physics, bodies, pick, gripper, travel, hits):
         cone = math.degrees(math.acos(min(1.0, abs(float(normal @ d)))))
         sealed = cone <= gripper.seal_cone_deg
     if not sealed:
-        return PickOutcome(False, "no_seal", target), None, None, None
+        return PickOutcome(False, "no_seal", target), None, None
     R = pick.tool_frame()
     tip = np.asarray(pick.point) - d * gripper.start_distance + d * centre[1]
     col = p.createCollisionShape(p.GEOM_CYLINDER, radius=gripper.cup_radius, height=0.1,
@@ -193,15 +199,16 @@ def _suction_grasp(physics, bodies, pick, gripper, travel, hits):
                              parentFrameOrientation=matrix_to_quat(T_tool_body[:3, :3]).tolist(),
                              physicsClientId=cid)
     p.changeConstraint(con, maxForce=gripper.suction_force, physicsClientId=cid)
-    still = StillPile(physics, bodies, [tool.body, part])
+    still.add_mover(tool.body)
+    still.add_mover(part)
     still.start()
     still.step(_steps(physics, SUCTION_DWELL))  # the cup evacuates
-    return None, tool, _Held(target, SUCTION_DWELL, con, T_tool_body), still
+    return None, tool, _Held(target, SUCTION_DWELL, con, T_tool_body)
 
 
-def _jaw_grasp(physics, bodies, pick, gripper, travel, hits):
-    """``(failure or None, _Tool, _Held or None, sim.still.StillPile)``: the gripper placed where
-    the sweep stopped, its fingers closed."""
+def _jaw_grasp(physics, bodies, pick, gripper, travel, hits, still):
+    """``(failure or None, _Tool, _Held or None)``: the gripper placed where the sweep stopped,
+    its fingers closed; ``still`` (sim.still.StillPile) holds the pile still from then on."""
     p, cid = physics.engine, physics.client_id
     R = pick.tool_frame()
     d = np.asarray(pick.approach)
@@ -225,8 +232,8 @@ def _jaw_grasp(physics, bodies, pick, gripper, travel, hits):
     tool = _tool(physics, body, R, base)
     for link in (-1, 0, 1):
         p.changeDynamics(body, link, lateralFriction=gripper.finger_friction, physicsClientId=cid)
-    still = StillPile(physics, bodies, [body])
-    still.start()  # the parts near the fingers keep their mass, woken
+    still.add_mover(body)
+    still.start()  # the jaws always count as moving: the parts near the fingers keep their mass
     for j in (0, 1):
         p.setJointMotorControl2(body, j, p.VELOCITY_CONTROL, targetVelocity=0.2, force=gripper.grip_force,
                                 physicsClientId=cid)
@@ -235,12 +242,12 @@ def _jaw_grasp(physics, bodies, pick, gripper, travel, hits):
     touching = [set(c[2] for c in p.getContactPoints(bodyA=body, linkIndexA=j, physicsClientId=cid)) for j in (0, 1)]
     between = [i for i, b in enumerate(bodies) if b in touching[0] and b in touching[1]]
     if gap <= 0.001 or not between:
-        return PickOutcome(False, "nothing_there", cycle_time=gripper.close_time), tool, None, still
+        return PickOutcome(False, "nothing_there", cycle_time=gripper.close_time), tool, None
     if len(between) > 1:  # the one nearest the grasp centre
         z = physics.poses([bodies[i] for i in between])[:, :3, 3]
         between = [between[int(np.argmin(np.linalg.norm(z - centre, axis=1)))]]
     still.add_mover(bodies[between[0]])
-    return None, tool, _Held(between[0], gripper.close_time), still
+    return None, tool, _Held(between[0], gripper.close_time)
 
 
 def _tool(physics, body, R, origin):
@@ -281,21 +288,17 @@ def _lift(physics, bodies, tool, held, gripper, still):
 
 def _end(physics, bodies, outcome, gripper, tool, still):
     """Remove the tool (and the picked part), let the rest settle (the parts nothing moving
-    comes near held still); returns ``outcome`` with every part dynamic again."""
+    comes near held still); returns ``outcome``. The caller gives the pile back its mass."""
     p, cid = physics.engine, physics.client_id
     if tool is not None:
+        still.remove(tool.body)  # what leans on it gets its mass back first
         p.removeBody(tool.body, physicsClientId=cid)
-        still.remove(tool.body)
     if outcome.success:
+        still.remove(bodies[outcome.target])
         p.removeBody(bodies[outcome.target], physicsClientId=cid)
-        if still is not None:
-            still.remove(bodies[outcome.target])
     rest = [b for i, b in enumerate(bodies) if not (outcome.success and i == outcome.target)]
     if tool is not None:
-        try:
-            settle(physics, rest, gripper.settle_time, still=still)
-        finally:
-            still.restore()
+        settle(physics, rest, gripper.settle_time, still=still)
     return outcome
 
 

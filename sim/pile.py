@@ -88,6 +88,11 @@ class PilePhysics:
         after = tuple(Instance(n, snapshot.instances[i].part, T) for n, (i, T) in enumerate(kept))
         return outcome, Snapshot(after, tuple(snapshot.ids[i] for i, _ in kept)), escaped
 
+    def __getstate__(self):  # a copy connects its own client when it first picks
+        state = dict(self.__dict__)
+        state["_client"] = None
+        return state
+
     def close(self):
         """Close the client the picks reuse (harmless twice; a later pick connects again)."""
         if self._client is not None:

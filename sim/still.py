@@ -24,6 +24,7 @@ import numpy as np
 
 NEAR = 0.005  # m between bounding boxes, on top of LOOK_AHEAD steps of the moving body's speed
 LOOK_AHEAD = 2  # steps: a body at 1.7 m/s (a fall of 15 cm) moves 7 mm a 1/240 s step
+TOUCH = 0.001  # m: a contact point this near counts as touching (Bullet reports them up to its breaking threshold)
 SPEED_SLACK = 0.5  # m/s, and
 MAX_ACCELERATION = 20.0  # m/s^2: what a mover may gain while the checks are skipped (a dropped part falls at g)
 DYNAMIC_GROUP, DYNAMIC_MASK = 1, -1  # pybullet's own for a dynamic body (btBroadphaseProxy Default, All)
@@ -56,6 +57,8 @@ class StillPile:
         self._quiet = {}  # dynamic part -> steps it has been slower than the settle speeds
         self._boxes = np.zeros((0, 2, 3))  # the still parts' boxes, in the order of self._still
         self._skip = 0  # steps left before the next check (only the movers move, far from the still parts)
+        self._skip_speed = 0.0  # m/s: the movers' speed bound the skip was worked out for
+        self._first = False  # the next update is the first after start()
         for b in movers:
             self.add_mover(b)
 
@@ -65,18 +68,18 @@ class StillPile:
         return sorted(self._still)
 
     def start(self):
-        """Hold still every part but the movers, then give back the ones near a mover that
-        moves (the jaws' fingers close while the palm rests)."""
-        for b in self._bodies:
-            if b not in self._movers and b not in self._still:
-                self._hold_still(b)
-        self._refresh()
-        self.update()
+        """Begin: after the next step, every part but the movers that then touches another
+        body (within :data:`TOUCH`, pressed in no deeper than twice the recipe's
+        ``max_penetration``) and that no moving body comes near is held still at once. A world
+        rebuilt from a settled pile's poses starts so (its first step, without warm-started
+        contacts, shakes parts at up to 3 cm/s); a part placed in the air or deep in another
+        does not, and stays dynamic until it comes to rest."""
+        self._first = True
 
     def wake(self):
         """The movers are about to move (the lift): give back their mass to the parts near them."""
         self._skip = 0
-        movers = [(b, *self._grown(self._box(b), 0.0, 0.0)) for b in self._movers]
+        movers = [(b, *self._grown(b, 0.0, 0.0)) for b in self._movers]
         still = list(self._still)
         changed = False
         for b in [b for b, close in zip(still, self._near(still, self._boxes, movers)) if close]:
@@ -91,6 +94,7 @@ class StillPile:
         if body not in self._bodies or body in self._movers:
             raise ValueError(f"StillPile.hold: body {body}; expected one of the pile's parts {self._bodies} "
                              f"that is not a mover {self._movers}")
+        self._skip = 0
         if body not in self._still:
             self._hold_still(body)
             self._refresh()
@@ -109,9 +113,17 @@ class StillPile:
             self._bodies.append(body)
 
     def remove(self, body):
-        """``body`` left the world (the tool, the picked part)."""
+        """``body`` (the tool, the picked part) is about to leave the world: the parts held still
+        near it get their mass back (what rested on it must fall); call before removing it."""
         body = int(body)
         self._skip = 0
+        if self._still:
+            box = np.array(self._grown(body, 0.0, 0.0)[0], dtype=np.float64)[None]
+            still = list(self._still)
+            meets = ((box[:, None, 0] <= self._boxes[None, :, 1]) & (box[:, None, 1] >= self._boxes[None, :, 0]))
+            for b in [b for b, close in zip(still, meets.all(axis=2).any(axis=0)) if close]:
+                self._release(b)
+            self._refresh()
         self._movers = [b for b in self._movers if b != body]
         self._bodies = [b for b in self._bodies if b != body]
         self._quiet.pop(body, None)
@@ -132,10 +144,13 @@ class StillPile:
         the movers are dynamic, far from every part held still, the next checks are skipped
         for as many steps as they cannot close the gap in (at their speeds plus
         :data:`SPEED_SLACK`, gaining :data:`MAX_ACCELERATION`)."""
+        p, cid = self.physics.engine, self.physics.client_id
         if self._skip > 0:
             self._skip -= 1
-            return
-        p, cid = self.physics.engine, self.physics.client_id
+            if all(self._speed(b, *p.getBaseVelocity(b, physicsClientId=cid)) <= self._skip_speed for b in self._movers):
+                return
+            self._skip = 0  # a mover beat the speed the skip assumed: check now
+        first, self._first = self._first, False
         lin_rest, ang_rest = self._speeds
         moving, movers, resting = [], [], []
         for b in self._bodies:
@@ -144,12 +159,15 @@ class StillPile:
             (vx, vy, vz), (wx, wy, wz) = p.getBaseVelocity(b, physicsClientId=cid)
             lin, ang = math.sqrt(vx * vx + vy * vy + vz * vz), math.sqrt(wx * wx + wy * wy + wz * wz)
             if b in self._movers:
-                movers.append((b, *self._grown(self._box(b), lin, ang), lin, ang))
+                movers.append((b, *self._grown(b, lin, ang), lin, ang))
                 if self._links[b] or lin >= lin_rest or ang >= ang_rest:
                     moving.append(movers[-1][:3])
+            elif first and self._touching(b):
+                self._quiet[b] = self._hold
+                resting.append(b)
             elif lin >= lin_rest or ang >= ang_rest:
                 self._quiet[b] = 0
-                moving.append((b, *self._grown(self._box(b), lin, ang)))
+                moving.append((b, *self._grown(b, lin, ang)))
             else:
                 self._quiet[b] = self._quiet.get(b, 0) + 1
                 if self._quiet[b] >= self._hold:
@@ -179,10 +197,24 @@ class StillPile:
         clearance = float(apart.max(axis=2).min())  # no shorter than the nearest boxes' widest gap on one axis
         if clearance <= 0.0:
             return 0
-        speed = max(lin + ang * 0.5 * math.dist(*box) for _, box, _, lin, ang in movers) + SPEED_SLACK
+        p, cid = self.physics.engine, self.physics.client_id
+        speed = max(self._speed(m[0], *p.getBaseVelocity(m[0], physicsClientId=cid)) for m in movers) + SPEED_SLACK
+        self._skip_speed = speed
         # the time t to cover the clearance: speed * t + MAX_ACCELERATION * t^2 / 2 = clearance
         t = (math.sqrt(speed * speed + 2 * MAX_ACCELERATION * clearance) - speed) / MAX_ACCELERATION
         return max(0, int(t / self.physics.settings.timestep) - 1)
+
+    def _touching(self, body):
+        """``body`` touches another body, pressed into none deeper than twice ``max_penetration``."""
+        points = self.physics.engine.getContactPoints(bodyA=body, physicsClientId=self.physics.client_id)
+        if not points:
+            return False
+        deepest = min(point[8] for point in points)  # contactDistance, negative inside
+        return -2.0 * self.physics.settings.max_penetration <= deepest <= TOUCH
+
+    def _speed(self, body, lin, ang):
+        """m/s: the fastest a point of ``body``'s box goes at base velocities ``lin``, ``ang``."""
+        return math.hypot(*lin) + math.hypot(*ang) * self._reach(body, self._box(body))
 
     def restore(self):
         """Every part dynamic again, as it was built (the ones held still asleep: Bullet wakes what is hit)."""
@@ -223,13 +255,18 @@ class StillPile:
             lo, hi = tuple(map(min, lo, a)), tuple(map(max, hi, b))
         return lo, hi
 
-    def _grown(self, box, lin, ang):
-        """``(grown box, gap)``: ``box`` grown by ``gap``, :data:`NEAR` and how far its farthest
-        point can go in :data:`LOOK_AHEAD` steps at ``lin`` m/s and ``ang`` rad/s."""
+    def _grown(self, body, lin, ang):
+        """``(grown box, gap)``: ``body``'s box grown by ``gap``, :data:`NEAR` and how far its
+        farthest point can go in :data:`LOOK_AHEAD` steps at ``lin`` m/s and ``ang`` rad/s."""
+        box = self._box(body)
+        gap = NEAR + self._look * (lin + ang * self._reach(body, box))
         lo, hi = box
-        reach = 0.5 * math.dist(lo, hi)
-        gap = NEAR + self._look * (lin + ang * reach)
         return [[x - gap for x in lo], [x + gap for x in hi]], gap
+
+    def _reach(self, body, box):
+        """Metres from ``body``'s base (what its angular velocity turns about) to its box's farthest corner."""
+        at = self.physics.engine.getBasePositionAndOrientation(body, physicsClientId=self.physics.client_id)[0]
+        return math.sqrt(sum(max(abs(lo - c), abs(hi - c)) ** 2 for lo, hi, c in zip(*box, at)))
 
     def _near(self, bodies, boxes, moving):
         """``(N,) bool``: each of ``bodies`` (their boxes ``(N, 2, 3)``) within its gap of one

@@ -150,7 +150,7 @@ def test_the_pile_is_dynamic_and_collides_again_after_a_pick_that_held_it_still(
         assert p.getDynamicsInfo(bodies[1], -1, physicsClientId=cid)[0] == mass
         assert p.getDynamicsInfo(bodies[1], -1, physicsClientId=cid)[2] == inertia
         top = _design(block, instances[1].T_world_obj, (-25, 10, 30))
-        hit = p.rayTest(top.tolist(), (top - [0, 0, 0.1]).tolist(), physicsClientId=cid)
+        hit = p.rayTest(top.tolist(), (top - [0, 0, 0.1]).tolist(), collisionFilterMask=1, physicsClientId=cid)
         assert hit[0][0] == bodies[1]
     finally:
         still.StillPile.update = update

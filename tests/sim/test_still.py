@@ -45,9 +45,12 @@ def test_a_block_dropped_on_a_still_one_lands_on_it_and_the_still_one_waited_for
             still = StillPile(physics, [low], [high]) if hold else None
             if hold:
                 still.start()
+                still.step()  # at rest after the first step: held still at once
                 assert still.still == [low]
+            else:
+                physics.step()
             resting, gaps, given_back = physics.pose(low), [], False
-            for _ in range(240):
+            for _ in range(239):
                 if hold:
                     still.step()  # the step the block was given back included
                     if not given_back:
@@ -86,6 +89,22 @@ def test_a_block_resting_on_a_still_one_stays_up_and_is_held_still_in_turn(block
         physics.close()
 
 
+def test_a_block_placed_in_the_air_falls_and_is_held_still_once_at_rest(block):
+    """A pose snapshot need not be settled: a block placed 2 cm over the floor touches nothing
+    after the first step, so it stays dynamic and falls; at rest on the floor it is held still."""
+    physics, (low,) = _world(block, 0.02)
+    try:
+        still = StillPile(physics, [low], [])
+        still.start()
+        still.step()
+        assert still.still == []
+        still.step(120)
+        assert still.still == [low]
+        assert physics.pose(low)[2, 3] == pytest.approx(_flat(block)[2, 3], abs=5e-4)
+    finally:
+        physics.close()
+
+
 def test_restore_gives_back_mass_inertia_and_collisions(block):
     physics, (low, high) = _world(block, 0.0, HEIGHT)
     try:
@@ -93,16 +112,45 @@ def test_restore_gives_back_mass_inertia_and_collisions(block):
         before = [p.getDynamicsInfo(b, -1, physicsClientId=cid)[:3] for b in (low, high)]
         still = StillPile(physics, [low, high], [])
         still.start()
+        still.step()
         assert still.still == sorted([low, high])
         assert p.getDynamicsInfo(low, -1, physicsClientId=cid)[0] == 0.0
+        ray = dict(collisionFilterMask=1, physicsClientId=cid)  # a dynamic body's group: misses a still part
+        assert p.rayTest([0.0, 0.0, 0.2], [0.0, 0.0, -0.1], **ray)[0][0] != high
         still.restore()
         assert still.still == []
         assert [p.getDynamicsInfo(b, -1, physicsClientId=cid)[:3] for b in (low, high)] == before
-        hit = p.rayTest([0.0, 0.0, 0.2], [0.0, 0.0, -0.1], physicsClientId=cid)
-        assert hit[0][0] == high
-        for _ in range(120):  # the stack stands on its own again
+        assert p.rayTest([0.0, 0.0, 0.2], [0.0, 0.0, -0.1], **ray)[0][0] == high
+        for b in (low, high):  # awake, the stack stands on its own again (the floor holds the low block)
+            p.changeDynamics(b, -1, activationState=p.ACTIVATION_STATE_WAKE_UP, physicsClientId=cid)
+        for _ in range(120):
             physics.step()
         assert physics.pose(high)[2, 3] == pytest.approx(_flat(block, z=HEIGHT)[2, 3], abs=2e-4)
+    finally:
+        physics.close()
+
+
+def test_a_block_resting_on_a_mover_falls_when_the_mover_leaves(block):
+    """A block lying on a plate the tool holds up (a mover at rest, as a held part during the
+    hold) is held still; when the plate leaves the world (a successful pick), the block gets its
+    mass back and falls to the floor instead of floating where it was."""
+    physics, (high,) = _world(block, 0.05 + 0.005)
+    try:
+        p, cid = physics.engine, physics.client_id
+        plate = p.createMultiBody(baseMass=0.1, basePosition=[0, 0, 0.05 - 0.005], physicsClientId=cid,
+                                  baseCollisionShapeIndex=p.createCollisionShape(
+                                      p.GEOM_BOX, halfExtents=[0.04, 0.03, 0.005], physicsClientId=cid))
+        p.createConstraint(plate, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], [0, 0, 0.05 - 0.005],
+                           physicsClientId=cid)
+        still = StillPile(physics, [high], [plate])
+        still.start()
+        still.step(60)
+        assert still.still == [high]
+        still.remove(plate)
+        p.removeBody(plate, physicsClientId=cid)
+        assert still.still == []
+        still.step(240)
+        assert physics.pose(high)[2, 3] == pytest.approx(_flat(block)[2, 3], abs=0.002)  # on the floor
     finally:
         physics.close()
 
