@@ -147,7 +147,8 @@ class StillPile:
         p, cid = self.physics.engine, self.physics.client_id
         if self._skip > 0:
             self._skip -= 1
-            if all(self._speed(b, *p.getBaseVelocity(b, physicsClientId=cid)) <= self._skip_speed for b in self._movers):
+            speeds = (self._speed(b, *p.getBaseVelocity(b, physicsClientId=cid)) for b in self._movers)
+            if all(speed <= self._skip_speed for speed in speeds):
                 return
             self._skip = 0  # a mover beat the speed the skip assumed: check now
         first, self._first = self._first, False
