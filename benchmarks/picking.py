@@ -58,37 +58,39 @@ def run_row(policy_name, part, gripper, bins, count, height, quality):
 
 
 def speed(part, count, height, bins=3):
-    """Steps per second of the env alone on oracle actions: ``state`` mode over ``bins`` bins
-    with each gripper, and ``images`` mode with the ``preview`` re-render on bin 0 (suction)."""
+    """Steps per second of the env alone on oracle actions (time in ``env.step``): ``state``
+    mode over ``bins`` bins with each gripper, and ``images`` mode with the ``preview``
+    re-render on bin 0 (suction). One env per mode and gripper, reset once per bin, as a user
+    runs episodes (Gymnasium's checker wraps only an env's first step)."""
+    from sim.policies import OraclePolicy
+
     out = {}
     for key, mode, gripper, n in (("state", "state", "suction", bins), ("state_jaw", "state", "parallel_jaw", bins),
                                   ("images", "images", "suction", 1)):
-        per_bin = [_steps_per_second(part, gripper, count, height, mode, b) for b in range(n)]
+        env = make_env(part, gripper, count, height, mode, "preview")
+        try:
+            oracle = OraclePolicy(env)  # it reads info["state"], there in every mode
+            per_bin = [_episode_time(env, oracle, b) for b in range(n)]
+        finally:
+            env.close()
         steps, seconds = sum(s for s, _ in per_bin), sum(t for _, t in per_bin)
         out[key] = {"gripper": gripper, "steps": steps, "steps_per_s": steps / seconds,
                     "bins": [round(s / t, 2) for s, t in per_bin]}
     return {"part": part, "count": count, "height": height, **out}
 
 
-def _steps_per_second(part, gripper, count, height, mode, seed):
+def _episode_time(env, oracle, seed):
     """``(steps, seconds in env.step)`` of one oracle episode on bin ``seed``."""
-    from sim.policies import OraclePolicy
-
-    env = make_env(part, gripper, count, height, mode, "preview")
-    try:
-        oracle = OraclePolicy(env)  # it reads info["state"], there in every mode
-        obs, info = env.reset(seed=seed)
-        steps, seconds = 0, 0.0
-        while True:
-            action = oracle(None, info)
-            t0 = time.perf_counter()
-            obs, reward, terminated, truncated, info = env.step(action)
-            seconds += time.perf_counter() - t0
-            steps += 1
-            if terminated or truncated:
-                return steps, seconds
-    finally:
-        env.close()
+    obs, info = env.reset(seed=seed)
+    steps, seconds = 0, 0.0
+    while True:
+        action = oracle(None, info)
+        t0 = time.perf_counter()
+        obs, reward, terminated, truncated, info = env.step(action)
+        seconds += time.perf_counter() - t0
+        steps += 1
+        if terminated or truncated:
+            return steps, seconds
 
 
 def report(results):
