@@ -79,13 +79,7 @@ class StillPile:
     def wake(self):
         """The movers are about to move (the lift): give back their mass to the parts near them."""
         self._skip = 0
-        movers = [(b, *self._grown(b, 0.0, 0.0)) for b in self._movers]
-        still = list(self._still)
-        changed = False
-        for b in [b for b, close in zip(still, self._near(still, self._boxes, movers)) if close]:
-            self._release(b)
-            changed = True
-        if changed:
+        if self._release_near([(b, *self._grown(b, 0.0, 0.0)) for b in self._movers]):
             self._refresh()
 
     def hold(self, body):
@@ -117,12 +111,7 @@ class StillPile:
         near it get their mass back (what rested on it must fall); call before removing it."""
         body = int(body)
         self._skip = 0
-        if self._still:
-            box = np.array(self._grown(body, 0.0, 0.0)[0], dtype=np.float64)[None]
-            still = list(self._still)
-            meets = ((box[:, None, 0] <= self._boxes[None, :, 1]) & (box[:, None, 1] >= self._boxes[None, :, 0]))
-            for b in [b for b, close in zip(still, meets.all(axis=2).any(axis=0)) if close]:
-                self._release(b)
+        if self._release_near([(body, *self._grown(body, 0.0, 0.0))]):
             self._refresh()
         self._movers = [b for b in self._movers if b != body]
         self._bodies = [b for b in self._bodies if b != body]
@@ -173,12 +162,7 @@ class StillPile:
                 self._quiet[b] = self._quiet.get(b, 0) + 1
                 if self._quiet[b] >= self._hold:
                     resting.append(b)
-        changed = False
-        if self._still:
-            still = list(self._still)
-            for b in [b for b, close in zip(still, self._near(still, self._boxes, moving)) if close]:
-                self._release(b)
-                changed = True
+        changed = self._release_near(moving)
         if resting:
             boxes = np.array([self._box(b) for b in resting], dtype=np.float64).reshape(-1, 2, 3)
             for b in [b for b, close in zip(resting, self._near(resting, boxes, moving)) if not close]:
@@ -243,6 +227,15 @@ class StillPile:
         if wake:  # what held it up may be gone: a sleeping body would float
             p.changeDynamics(body, -1, activationState=p.ACTIVATION_STATE_WAKE_UP, physicsClientId=cid)
         self._quiet[body] = 0
+
+    def _release_near(self, moving):
+        """Give back their mass to the still parts near any of ``moving`` (``(body, grown box,
+        gap)``); True if any was. The caller refreshes the boxes."""
+        still = list(self._still)
+        near = [b for b, close in zip(still, self._near(still, self._boxes, moving)) if close]
+        for b in near:
+            self._release(b)
+        return bool(near)
 
     def _refresh(self):
         self._boxes = np.array([v[2] for v in self._still.values()], dtype=np.float64).reshape(-1, 2, 3)
