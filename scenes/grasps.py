@@ -307,6 +307,11 @@ def approach_towards(direction):
 class MeshRays:
     """Rays against a target part and its obstacles, all as meshes (what a policy believes).
 
+    Each mesh is cast against alone, by the rays that pass through its bounding box: a ray's
+    cost in trimesh's intersector is the triangles whose boxes meet the ray's box within the
+    mesh's bounds, which over one mesh of a whole pile of detailed parts ran to thousands a
+    ray (27 million pairs, gigabytes, for 8192 rays over 20 knob plates).
+
     Parameters
     ----------
     target : trimesh.Trimesh
@@ -316,14 +321,32 @@ class MeshRays:
     """
 
     def __init__(self, target, obstacles=()):
-        self._n = len(target.faces)
-        self._mesh = trimesh.util.concatenate([target] + list(obstacles))
+        self._meshes = [target] + [m for m in obstacles if len(m.faces)]
+        self._bounds = np.array([m.bounds for m in self._meshes], dtype=np.float64).reshape(-1, 2, 3)
 
     def __call__(self, origins, directions):
         """``(distance (K,) float64 metres, inf for none; on_target (K,) bool)`` of the first hit."""
         origins, directions = np.asarray(origins, dtype=np.float64), np.asarray(directions, dtype=np.float64)
-        dist, tri = _first_hits(self._mesh, origins, directions)
-        return dist, (tri >= 0) & (tri < self._n)
+        dist = np.full(len(origins), np.inf)
+        first = np.full(len(origins), -1)
+        for i, (mesh, box) in enumerate(zip(self._meshes, self._bounds)):
+            rays = np.nonzero(_enter_box(origins, directions, box) < dist)[0]
+            if len(rays):
+                d, _ = _first_hits(mesh, origins[rays], directions[rays])
+                nearer = d < dist[rays]
+                dist[rays[nearer]], first[rays[nearer]] = d[nearer], i
+        return dist, first == 0
+
+
+def _enter_box(origins, directions, box, pad=1e-6):
+    """``(K,)`` metres along each ray to where it enters ``box`` ((2, 3), grown by ``pad``): 0
+    from inside, inf when it misses (the slab test)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / directions
+        a, b = (box[0] - pad - origins) * inv, (box[1] + pad - origins) * inv
+    a, b = np.nan_to_num(a, nan=-np.inf), np.nan_to_num(b, nan=np.inf)  # along an axis, inside its slab
+    near, far = np.minimum(a, b).max(axis=1), np.maximum(a, b).min(axis=1)
+    return np.where((far >= np.maximum(near, 0.0)), np.maximum(near, 0.0), np.inf)
 
 
 AVOID_RADIUS = 0.01  # m: a grasp this near a point that failed is not tried again

@@ -114,3 +114,23 @@ def test_a_cup_beside_a_wall_of_the_part_itself_is_not_planned(holed_block):
     d = _design(holed_block, np.array([p.point for p in picks]) @ T_obj_world[:3, :3].T + T_obj_world[:3, 3])
     low = np.isclose(d[:, 2], 12.0, atol=1e-6)
     assert low.any() and np.all(d[low, 0] >= 5 + r + grow - 0.5)
+
+
+def test_mesh_rays_give_the_first_hit_over_target_and_obstacles():
+    target = trimesh.creation.box(extents=(0.02, 0.02, 0.02))  # x, y, z -0.01..0.01
+    lid = trimesh.creation.box(extents=(0.02, 0.02, 0.002))
+    lid.apply_translation((-0.011, 0.0, 0.05))  # x -0.021..-0.001, z 0.049..0.051: over the target's left half
+    far = trimesh.creation.box(extents=(0.01, 0.01, 0.01))
+    far.apply_translation((0.5, 0.0, 0.0))
+    origins = np.array([[-0.008, 0, 0.1], [0.005, 0, 0.1], [0.2, 0, 0.1], [0.5, 0, 0.1], [-0.008, 0, 0.0505],
+                        [0.03, 0, 0.1]])
+    directions = np.tile([0.0, 0.0, -1.0], (len(origins), 1))
+    directions[5] = np.array([-0.03, 0.0, -0.09]) / np.linalg.norm([0.03, 0.09])  # slanting onto the target's top
+    dist, on_target = MeshRays(target, [lid, far])(origins, directions)
+    np.testing.assert_allclose(dist, [0.049, 0.09, np.inf, 0.095, 0.0015, np.linalg.norm([0.03, 0.09])],
+                               atol=1e-9)  # the lid; the target; nothing; the far box; the lid from inside; the top
+    assert on_target.tolist() == [False, True, False, False, False, True]
+    whole = trimesh.util.concatenate([target, lid, far])  # the same as one mesh of them all
+    _, ray, tri = whole.ray.intersects_location(origins, directions, multiple_hits=False)
+    assert sorted(ray.tolist()) == [0, 1, 3, 4, 5]
+    assert sorted(ray[tri < len(target.faces)].tolist()) == [1, 5]
