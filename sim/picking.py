@@ -261,12 +261,17 @@ def _tool(physics, body, R, origin):
 
 def _lift(physics, bodies, tool, held, gripper, still):
     """Lift the tool straight up and hold; ``(seconds, lost)``: lost when a suction grip slipped.
-    The parts nothing moving comes near are held still (:class:`sim.still.StillPile`)."""
+    The parts nothing moving comes near are held still (:class:`sim.still.StillPile`). A hold
+    in which the whole world has been at rest for the settle hold time (``StillPile.calm``:
+    every dynamic body, the tool, its part and the jaws' fingers included, slower than the
+    settle speeds) ends there, counted as held for :attr:`Gripper.hold_time`: what is at rest
+    under constant forces stays so, and the rest of the hold would only integrate it."""
     p, cid = physics.engine, physics.client_id
     q = matrix_to_quat(tool.R).tolist()
     dt = physics.settings.timestep
     lift_steps = _steps(physics, gripper.lift_height / gripper.lift_speed)
     hold_steps = _steps(physics, gripper.hold_time)
+    at_rest = _steps(physics, physics.settings.settle_hold_time)
     part = bodies[held.index] if held.constraint >= 0 else None
     offset = held.T_tool_body[:3, 3].tolist() if part is not None else None  # where the part's base sits on the cup
     lost = False
@@ -276,13 +281,16 @@ def _lift(physics, bodies, tool, held, gripper, still):
         p.changeConstraint(tool.constraint, (tool.origin + [0, 0, rise]).tolist(), q, maxForce=TOOL_FORCE,
                            physicsClientId=cid)
         still.step()
-        if k % 4 == 3 and part is not None and not lost:
+        done = k >= lift_steps and still.calm >= at_rest
+        if (k % 4 == 3 or done) and part is not None and not lost:
             at, turn = p.getBasePositionAndOrientation(tool.body, physicsClientId=cid)
             expected = p.multiplyTransforms(at, turn, offset, [0, 0, 0, 1], physicsClientId=cid)[0]
             where = p.getBasePositionAndOrientation(part, physicsClientId=cid)[0]
             if math.dist(expected, where) > gripper.slip_distance:
                 p.removeConstraint(held.constraint, physicsClientId=cid)
-                lost = True
+                lost, done = True, False  # let go: no longer at rest
+        if done:
+            break
     return (lift_steps + hold_steps) * dt, lost
 
 

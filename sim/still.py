@@ -59,6 +59,7 @@ class StillPile:
         self._skip = 0  # steps left before the next check (only the movers move, far from the still parts)
         self._skip_speed = 0.0  # m/s: the movers' speed bound the skip was worked out for
         self._first = False  # the next update is the first after start()
+        self._calm = 0  # updates in a row in which every dynamic body was slower than the settle speeds
         for b in movers:
             self.add_mover(b)
 
@@ -66,6 +67,13 @@ class StillPile:
     def still(self):
         """The parts held still now (body ids)."""
         return sorted(self._still)
+
+    @property
+    def calm(self):
+        """Steps in a row (the last ones) in which every dynamic body, the movers and their
+        joints included, was slower than the settle speeds: with the rest held still, the
+        whole world was at rest."""
+        return self._calm
 
     def start(self):
         """Begin: after the next step, every part but the movers that then touches another
@@ -78,7 +86,7 @@ class StillPile:
 
     def wake(self):
         """The movers are about to move (the lift): give back their mass to the parts near them."""
-        self._skip = 0
+        self._skip = self._calm = 0
         if self._release_near([(b, *self._grown(b, 0.0, 0.0)) for b in self._movers]):
             self._refresh()
 
@@ -88,7 +96,7 @@ class StillPile:
         if body not in self._bodies or body in self._movers:
             raise ValueError(f"StillPile.hold: body {body}; expected one of the pile's parts {self._bodies} "
                              f"that is not a mover {self._movers}")
-        self._skip = 0
+        self._skip = self._calm = 0
         if body not in self._still:
             self._hold_still(body)
             self._refresh()
@@ -96,7 +104,7 @@ class StillPile:
     def add_mover(self, body):
         """``body`` is taken (the jaws closed on it) or is the tool: moving from now on, never held still."""
         body = int(body)
-        self._skip = 0
+        self._skip = self._calm = 0
         if body in self._still:
             self._release(body)
             self._refresh()
@@ -110,7 +118,7 @@ class StillPile:
         """``body`` (the tool, the picked part) is about to leave the world: the parts held still
         near it get their mass back (what rested on it must fall); call before removing it."""
         body = int(body)
-        self._skip = 0
+        self._skip = self._calm = 0
         if self._release_near([(body, *self._grown(body, 0.0, 0.0))]):
             self._refresh()
         self._movers = [b for b in self._movers if b != body]
@@ -134,21 +142,30 @@ class StillPile:
         for as many steps as they cannot close the gap in (at their speeds plus
         :data:`SPEED_SLACK`, gaining :data:`MAX_ACCELERATION`)."""
         p, cid = self.physics.engine, self.physics.client_id
+        lin_rest, ang_rest = self._speeds
         if self._skip > 0:
             self._skip -= 1
-            speeds = (self._speed(b, *p.getBaseVelocity(b, physicsClientId=cid)) for b in self._movers)
-            if all(speed <= self._skip_speed for speed in speeds):
+            fast, calm = False, True
+            for b in self._movers:
+                lin, ang = p.getBaseVelocity(b, physicsClientId=cid)
+                lin, ang = math.hypot(*lin), math.hypot(*ang)
+                fast = fast or lin + ang * self._reach(b, self._box(b)) > self._skip_speed
+                calm = calm and lin < lin_rest and ang < ang_rest and self._joints_calm(b)
+            self._calm = self._calm + 1 if calm else 0
+            if not fast:
                 return
             self._skip = 0  # a mover beat the speed the skip assumed: check now
         first, self._first = self._first, False
-        lin_rest, ang_rest = self._speeds
         moving, movers, resting = [], [], []
+        calm = not first
         for b in self._bodies:
             if b in self._still:
                 continue
             (vx, vy, vz), (wx, wy, wz) = p.getBaseVelocity(b, physicsClientId=cid)
             lin, ang = math.sqrt(vx * vx + vy * vy + vz * vz), math.sqrt(wx * wx + wy * wy + wz * wz)
+            calm = calm and lin < lin_rest and ang < ang_rest
             if b in self._movers:
+                calm = calm and self._joints_calm(b)
                 movers.append((b, *self._grown(b, lin, ang), lin, ang))
                 if self._links[b] or lin >= lin_rest or ang >= ang_rest:
                     moving.append(movers[-1][:3])
@@ -162,6 +179,7 @@ class StillPile:
                 self._quiet[b] = self._quiet.get(b, 0) + 1
                 if self._quiet[b] >= self._hold:
                     resting.append(b)
+        self._calm = self._calm + 1 if calm else 0
         changed = self._release_near(moving)
         if resting:
             boxes = np.array([self._box(b) for b in resting], dtype=np.float64).reshape(-1, 2, 3)
@@ -188,6 +206,14 @@ class StillPile:
         # the time t to cover the clearance: speed * t + MAX_ACCELERATION * t^2 / 2 = clearance
         t = (math.sqrt(speed * speed + 2 * MAX_ACCELERATION * clearance) - speed) / MAX_ACCELERATION
         return max(0, int(t / self.physics.settings.timestep) - 1)
+
+    def _joints_calm(self, body):
+        """The joints of ``body`` (the jaws' fingers) slower than the settle speed."""
+        n = self._links.get(body, 0)
+        if not n:
+            return True
+        states = self.physics.engine.getJointStates(body, range(n), physicsClientId=self.physics.client_id)
+        return all(abs(state[1]) < self._speeds[0] for state in states)
 
     def _touching(self, body):
         """``body`` touches another body, pressed into none deeper than twice ``max_penetration``."""

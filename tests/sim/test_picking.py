@@ -82,6 +82,38 @@ def test_a_tool_coming_in_through_the_wall_collides(block):
     assert (outcome.success, outcome.reason) == (False, "collision")
 
 
+def test_a_hold_at_rest_ends_early_with_the_outcome_of_the_whole_hold(block, monkeypatch):
+    """Held at rest, the world stays at rest: the hold ends once the settle hold time has passed
+    at rest (far fewer steps), with the rise and cycle time of the whole second's hold."""
+    import sim.physics
+    import sim.still
+
+    T = _flat(block)
+    pick = Pick("suction", _design(block, T, (17.5, 0, 12)), DOWN)
+    counted = sim.physics.Physics.step
+
+    def runs(calm):
+        steps = [0]
+
+        def step(self, n=1):
+            steps[0] += n
+            counted(self, n)
+
+        with monkeypatch.context() as m:
+            m.setattr(sim.physics.Physics, "step", step)
+            if not calm:
+                m.setattr(sim.still.StillPile, "calm", property(lambda self: 0))
+            outcome, _, _ = _pick(block, [Instance(0, "holed_block", T)], pick)
+        return outcome, steps[0]
+
+    (early, n_early), (whole, n_whole) = runs(True), runs(False)
+    assert early.success and whole.success
+    assert early.cycle_time == whole.cycle_time
+    assert early.rise == pytest.approx(whole.rise, abs=1e-4)
+    hold = int(round(DEFAULT_GRIPPER.hold_time * 240))
+    assert n_whole - n_early > hold * 0.7  # the hold of 240 steps ended within 0.3 s
+
+
 def test_a_weak_vacuum_lets_the_block_slip(block):
     T = _flat(block)
     weak = dataclasses.replace(DEFAULT_GRIPPER, suction_force=0.2)  # the block weighs 1.1 N

@@ -105,6 +105,34 @@ def test_a_block_placed_in_the_air_falls_and_is_held_still_once_at_rest(block):
         physics.close()
 
 
+def test_calm_counts_the_steps_the_whole_world_has_been_at_rest(block):
+    """A block placed 2 cm over the floor: not calm while it falls and bounces; once it rests,
+    calm counts every step up; a mover set moving makes it 0 again."""
+    physics, (low,) = _world(block, 0.02)
+    try:
+        still = StillPile(physics, [low], [])
+        still.start()
+        counts = []
+        for _ in range(200):
+            still.step()
+            counts.append(still.calm)
+        falling = int(np.argmax(np.array(counts) > 0))  # the first calm step
+        assert falling > 10 and counts[:falling] == [0] * falling  # 2 cm take 64 ms (15 steps)
+        assert counts[falling:] == list(range(1, 201 - falling))
+        p, cid = physics.engine, physics.client_id
+        ball = p.createMultiBody(baseMass=0.1, baseCollisionShapeIndex=p.createCollisionShape(
+            p.GEOM_SPHERE, radius=0.005, physicsClientId=cid), basePosition=[0.1, 0.05, 0.05], physicsClientId=cid)
+        still.add_mover(ball)
+        assert still.still == [low]
+        falls = []
+        for _ in range(6):  # the checks skipped while it falls far from the block included
+            still.step()
+            falls.append(still.calm)
+        assert falls == [0] * 6
+    finally:
+        physics.close()
+
+
 def test_restore_gives_back_mass_inertia_and_collisions(block):
     physics, (low, high) = _world(block, 0.0, HEIGHT)
     try:
