@@ -327,7 +327,9 @@ class MeshRays:
         self._bounds = np.array([m.bounds for m in self._meshes], dtype=np.float64).reshape(-1, 2, 3)
 
     def __call__(self, origins, directions):
-        """``(distance (K,) float64 metres, inf for none; on_target (K,) bool)`` of the first hit."""
+        """``(distance (K,) float64 metres, inf for none; on_target (K,) bool)`` of the first hit
+        along each unit direction (a hit on the target and another mesh at the same distance
+        counts as the target's)."""
         origins, directions = np.asarray(origins, dtype=np.float64), np.asarray(directions, dtype=np.float64)
         dist = np.full(len(origins), np.inf)
         first = np.full(len(origins), -1)
@@ -366,7 +368,7 @@ def plan(part, T_world_obj, kind, rays, *, gripper=DEFAULT_GRIPPER, inner_size=N
     inner_size : (3,) tuple of float, optional
         The bin's inner size: grasps whose point leaves its workspace are dropped.
     limit : int
-        At most this many grasps.
+        At most this many grasps (>= 0).
     avoid : sequence of (3,) float
         World points of picks that failed: grasps within :data:`AVOID_RADIUS` are dropped.
     pose_margin : float

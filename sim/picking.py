@@ -264,8 +264,10 @@ def _lift(physics, bodies, tool, held, gripper, still):
     The parts nothing moving comes near are held still (:class:`sim.still.StillPile`). A hold
     in which the whole world has been at rest for the settle hold time (``StillPile.calm``:
     every dynamic body, the tool, its part and the jaws' fingers included, slower than the
-    settle speeds) ends there, counted as held for :attr:`Gripper.hold_time`: what is at rest
-    under constant forces stays so, and the rest of the hold would only integrate it."""
+    settle speeds) ends there, counted as held for :attr:`Gripper.hold_time`. Bodies at rest
+    under constant forces stay so, but for a creep under the settle speeds, which the rest of
+    the hold would integrate: it is not simulated (measured in DEVELOPERS.md: the same outcomes
+    on 443 replayed picks; the poses after them mm apart in the worst)."""
     p, cid = physics.engine, physics.client_id
     q = matrix_to_quat(tool.R).tolist()
     dt = physics.settings.timestep
@@ -281,7 +283,7 @@ def _lift(physics, bodies, tool, held, gripper, still):
         p.changeConstraint(tool.constraint, (tool.origin + [0, 0, rise]).tolist(), q, maxForce=TOOL_FORCE,
                            physicsClientId=cid)
         still.step()
-        done = k >= lift_steps and still.calm >= at_rest
+        done = min(still.calm, k - lift_steps + 1) >= at_rest  # at rest through that much of the hold itself
         if (k % 4 == 3 or done) and part is not None and not lost:
             at, turn = p.getBasePositionAndOrientation(tool.body, physicsClientId=cid)
             expected = p.multiplyTransforms(at, turn, offset, [0, 0, 0, 1], physicsClientId=cid)[0]

@@ -83,6 +83,7 @@ class StillPile:
         contacts, shakes parts at up to 3 cm/s); a part placed in the air or deep in another
         does not, and stays dynamic until it comes to rest."""
         self._first = True
+        self._skip = self._calm = 0
 
     def wake(self):
         """The movers are about to move (the lift): give back their mass to the parts near them."""
@@ -151,10 +152,10 @@ class StillPile:
                 lin, ang = math.hypot(*lin), math.hypot(*ang)
                 fast = fast or lin + ang * self._reach(b, self._box(b)) > self._skip_speed
                 calm = calm and lin < lin_rest and ang < ang_rest and self._joints_calm(b)
-            self._calm = self._calm + 1 if calm else 0
             if not fast:
+                self._calm = self._calm + 1 if calm else 0
                 return
-            self._skip = 0  # a mover beat the speed the skip assumed: check now
+            self._skip = 0  # a mover beat the speed the skip assumed: check now (and count this update there)
         first, self._first = self._first, False
         moving, movers, resting = [], [], []
         calm = not first
@@ -179,8 +180,8 @@ class StillPile:
                 self._quiet[b] = self._quiet.get(b, 0) + 1
                 if self._quiet[b] >= self._hold:
                     resting.append(b)
-        self._calm = self._calm + 1 if calm else 0
         changed = self._release_near(moving)
+        self._calm = self._calm + 1 if calm and not changed else 0  # a part given its mass back may move
         if resting:
             boxes = np.array([self._box(b) for b in resting], dtype=np.float64).reshape(-1, 2, 3)
             for b in [b for b, close in zip(resting, self._near(resting, boxes, moving)) if not close]:
@@ -234,6 +235,7 @@ class StillPile:
             self._release(b, wake=False)
             p.changeDynamics(b, -1, activationState=p.ACTIVATION_STATE_SLEEP, physicsClientId=cid)
         self._refresh()
+        self._skip = self._calm = 0
 
     # -- helpers ------------------------------------------------------------------------
     def _hold_still(self, body):

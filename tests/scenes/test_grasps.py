@@ -122,15 +122,17 @@ def test_mesh_rays_give_the_first_hit_over_target_and_obstacles():
     lid.apply_translation((-0.011, 0.0, 0.05))  # x -0.021..-0.001, z 0.049..0.051: over the target's left half
     far = trimesh.creation.box(extents=(0.01, 0.01, 0.01))
     far.apply_translation((0.5, 0.0, 0.0))
+    below = trimesh.creation.box(extents=(0.04, 0.04, 0.01))
+    below.apply_translation((0.0, 0.0, -0.03))  # under the target: a ray that met it does not look further
     origins = np.array([[-0.008, 0, 0.1], [0.005, 0, 0.1], [0.2, 0, 0.1], [0.5, 0, 0.1], [-0.008, 0, 0.0505],
                         [0.03, 0, 0.1]])
     directions = np.tile([0.0, 0.0, -1.0], (len(origins), 1))
     directions[5] = np.array([-0.03, 0.0, -0.09]) / np.linalg.norm([0.03, 0.09])  # slanting onto the target's top
-    dist, on_target = MeshRays(target, [lid, far])(origins, directions)
+    dist, on_target = MeshRays(target, [lid, far, below])(origins, directions)
     np.testing.assert_allclose(dist, [0.049, 0.09, np.inf, 0.095, 0.0015, np.linalg.norm([0.03, 0.09])],
                                atol=1e-9)  # the lid; the target; nothing; the far box; the lid from inside; the top
     assert on_target.tolist() == [False, True, False, False, False, True]
-    whole = trimesh.util.concatenate([target, lid, far])  # the same as one mesh of them all
+    whole = trimesh.util.concatenate([target, lid, far, below])  # the same as one mesh of them all
     _, ray, tri = whole.ray.intersects_location(origins, directions, multiple_hits=False)
     assert sorted(ray.tolist()) == [0, 1, 3, 4, 5]
     assert sorted(ray[tri < len(target.faces)].tolist()) == [1, 5]

@@ -133,6 +133,27 @@ def test_calm_counts_the_steps_the_whole_world_has_been_at_rest(block):
         physics.close()
 
 
+def test_calm_counts_on_while_only_resting_movers_are_checked(block):
+    """A mover at rest on the floor far from a block held still: the checks are skipped (only
+    the movers are dynamic, far from every still box), and calm still counts every step."""
+    physics, (low,) = _world(block, 0.0)
+    try:
+        p, cid = physics.engine, physics.client_id
+        ball = p.createMultiBody(baseMass=0.1, baseCollisionShapeIndex=p.createCollisionShape(
+            p.GEOM_SPHERE, radius=0.005, physicsClientId=cid), basePosition=[0.12, 0.08, 0.005], physicsClientId=cid)
+        for _ in range(60):  # the ball comes to rest on the floor first
+            physics.step()
+        still = StillPile(physics, [low], [ball])
+        still.hold(low)
+        counts = []
+        for _ in range(40):
+            still.step()
+            counts.append(still.calm)
+        assert counts == list(range(1, 41))
+    finally:
+        physics.close()
+
+
 def test_restore_gives_back_mass_inertia_and_collisions(block):
     physics, (low, high) = _world(block, 0.0, HEIGHT)
     try:
