@@ -103,10 +103,11 @@ def report(results):
         *([results["note"], ""] if results.get("note") else []),
         "Success: picked over attempts. Clearance: parts picked over parts dropped. Picks per simulated hour: "
         "successes over the summed simulated cycle time (approach, grasp, 15 cm lift, 1 s hold). Failures: "
-        "reason x count, `*` the ones the policy made without a planned grasp. The oracle ends a bin when it "
-        "finds no grasp left (gave up). Success by action source (the vision policy, `vision.policy`): `model` a "
-        "grasp on a recognised pose that the maps bear out, `maps` a pick from the maps alone, `model, "
-        "unconfirmed` one they do not, `blind` straight down on the bin's centre.",
+        "reason x count, `*` the ones the policy made without a planned grasp. The oracle and the vision "
+        "policy end a bin (gave up) when their only action left is a blind pick. Success by action source (the "
+        "vision policy, `vision.policy`): `model` a grasp on a recognised pose that the maps bear out, `maps` a "
+        "pick from the maps alone, `model, unconfirmed` one they do not, `blind` straight down on the bin's "
+        "centre (rows run before the vision policy gave up).",
         "",
         "| policy | gripper | part | bins | success | clearance | picks / sim. hour | failures | success by action "
         "source | s per step (env + policy) |",

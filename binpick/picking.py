@@ -44,8 +44,9 @@ def run_policy(env, policy, seeds, *, progress=None, on_step=None, options=None)
     """Episodes of ``policy`` in ``env``, one per reset seed in ``seeds``; returns a ``dict``:
     attempts, successes, success_rate, clearance (parts picked over parts dropped), picks per
     simulated hour, reasons (per failure reason, how many), unplanned (of those, how many the
-    policy made without a planned grasp), gave_up (episodes the oracle ended because it found
-    no grasp left: it would only repeat a pick it knows is blocked), escaped (parts knocked out
+    policy made without a planned grasp), gave_up (episodes a policy that may give up, its
+    ``gives_up`` true, ended when its only action left was a blind pick: the oracle with no
+    free grasp, the vision policy with nothing recognised or read from the maps), escaped (parts knocked out
     of the bin), wall seconds per step (env and policy), per episode the parts picked, and
     ``sources``: for a policy that says where each action came from (``policy.last["source"]``,
     the vision policy's ``model``, ``maps``, ...), attempts and successes per source.
@@ -63,7 +64,7 @@ def run_policy(env, policy, seeds, *, progress=None, on_step=None, options=None)
             t0 = time.perf_counter()
             action = policy(obs, info)
             t1 = time.perf_counter()
-            if getattr(policy, "name", "") == "oracle" and policy.planned is False:
+            if getattr(policy, "gives_up", False) and not _planned(policy):
                 gave_up += 1
                 break
             obs, reward, terminated, truncated, info = env.step(action)
@@ -112,7 +113,7 @@ def cmd_pick(args):
     env.close()
     fails = ", ".join(f"{k} {v}" for k, v in sorted(summary["reasons"].items()) if k != "picked") or "none"
     if summary["gave_up"]:
-        fails += f"; no grasp left in {summary['gave_up']} of {args.bins} bins"
+        fails += f"; nothing left to pick in {summary['gave_up']} of {args.bins} bins"
     print(f"{args.policy} policy, {args.gripper}: {summary['successes']} of {summary['attempts']} picks succeeded "
           f"({100 * summary['success_rate']:.1f}%), {100 * summary['clearance']:.1f}% of the parts cleared, "
           f"{summary['picks_per_sim_hour']:.0f} picks per simulated hour; failures: {fails}")

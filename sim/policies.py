@@ -71,6 +71,7 @@ class OraclePolicy:
     """
 
     name = "oracle"
+    gives_up = True  # binpick.picking.run_policy ends a bin when only a blind pick is left
 
     def __init__(self, env):
         self._env = env.unwrapped

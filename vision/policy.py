@@ -15,7 +15,10 @@ The action is the first of, in this order (``last["source"]`` says which):
 2. ``maps``: a pick from the maps alone (:func:`region_picks`: the middle of the largest whole
    patch of face of the highest region that is not the bin, along its needles);
 3. ``model, unconfirmed``: the first free grasp the maps do not bear out;
-4. ``blind``: straight down on the bin's centre.
+4. ``blind``: straight down on the bin's centre. The benchmark runner
+   (``binpick.picking.run_policy``) ends the bin there instead (``gives_up``), as it does for
+   the oracle: 11 of 11 blind picks in the measured bins failed, all at the end of a bin (in the
+   one looked at, the last part lay in a wall's shadow, out of the binary map).
 
 The order is measured (DEVELOPERS.md, "The vision policy"): on 9 fresh bins of 20 parts, each
 simulated on the true pile, the first free suction grasp of every detection was picked 24
@@ -66,6 +69,7 @@ class VisionPolicy:
     """
 
     name = "vision"
+    gives_up = True  # binpick.picking.run_policy ends a bin when only a blind pick is left
 
     def __init__(self, env, *, trees=None, strategy="height", limit=None, verify_mode="sweep", workers=None,
                  min_score=0.0, progress=None):

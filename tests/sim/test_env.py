@@ -259,3 +259,30 @@ def test_run_policy_counts_successes_per_action_source():
     out = run_policy(env, Scripted(), [3])
     assert (out["attempts"], out["successes"]) == (2, 1)
     assert out["sources"] == {"maps": {"attempts": 1, "successes": 0}, "model": {"attempts": 1, "successes": 1}}
+
+
+@pytest.mark.parametrize("gives_up", [True, False])
+def test_run_policy_ends_a_bin_when_a_policy_that_may_give_up_has_only_a_blind_pick(gives_up):
+    """A policy whose ``last["planned"]`` is false (a blind pick) ends the bin there, counted as
+    given up, when its ``gives_up`` is true; otherwise the pick is made and fails."""
+    from binpick.picking import run_policy
+
+    env = _lone()
+
+    class Blind:
+        name = "blind"
+
+        def reset(self, *, seed=None):
+            self.last = {}
+
+        def __call__(self, obs, info):
+            self.last = {"source": "blind", "planned": False}
+            return env.unwrapped.coding.encode(Pick("suction", np.array([0.14, 0.09, 0.01]), np.array([0, 0, -1.0])))
+
+    policy = Blind()
+    policy.gives_up = gives_up
+    out = run_policy(env, policy, [3])
+    assert out["gave_up"] == int(gives_up)
+    task = env.unwrapped.task
+    assert out["attempts"] == (0 if gives_up else min(task.pick_budget, task.max_failures))
+    assert out["successes"] == 0
