@@ -126,7 +126,8 @@ def report(results):
                      f"| {_sources(r)} | {r['env_s_per_step']:.2f} + {r['policy_s_per_step']:.2f} |")
     for s in results.get("speed", []):
         modes = [f"`state` mode, {s[k].get('gripper', 'suction')}: {s[k]['steps_per_s']:.1f} steps/s over "
-                 f"{s[k]['steps']} steps of {len(s[k].get('bins', [0]))} bins (per bin {', '.join(map(str, s[k].get('bins', [])))})"
+                 f"{s[k]['steps']} steps of {len(s[k].get('bins', [0]))} bins "
+                 f"(per bin {', '.join(map(str, s[k].get('bins', [])))})"
                  for k in ("state", "state_jaw") if k in s]
         lines += ["", f"Env speed ({s['part']}, {s['count']} parts, oracle actions, time in `env.step`): "
                       + "; ".join(modes) + f"; `images` mode with the `preview` re-render "
