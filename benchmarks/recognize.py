@@ -13,7 +13,9 @@ instances at least 0.5 visible, ADD(-S) recall, the representative attitude righ
 verification, and as the tree's classification gave it) for detections from instances at
 least 0.7 visible, the share of the 5 best-scored detections per scene that are correct
 (MSSD under 0.1 of the diameter against the instance their region came from), and the
-seconds to recognise every candidate region (maps apart). Writes
+seconds to recognise every candidate region (maps apart), and where the targets were found or
+lost (``sim.score.OUTCOMES``: found, wrong pose, not read, outside the binary map's regions,
+not tried). Writes
 ``benchmarks/results/recognize.json`` and ``.md`` with the machine named.
 """
 
@@ -30,6 +32,7 @@ from scenes.library import builtin_names, load_part  # noqa: E402
 from scenes.recipe import BinSpec, PartCount, RigSpec, SceneRecipe  # noqa: E402
 
 from benchmarks.machine import machine, write_results  # noqa: E402
+from sim.score import OUTCOMES  # noqa: E402
 
 TOP = 5
 
@@ -66,7 +69,7 @@ def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0, 
         for height in heights:
             per = {"targets": 0, "ar": [], "add": 0.0, "adds": 0.0, "attitude": [], "tree_attitude": [], "top": [],
                    "seconds": [], "maps_seconds": [], "detections": 0, "ambiguous": 0, "kept_tree": 0,
-                   "ppf": [], "ppf_seconds": []}
+                   "ppf": [], "ppf_seconds": [], "outcomes": {o: 0 for o in OUTCOMES}}
             n_scenes = (bin_scenes or {}).get(height, scenes)
             for seed in range(1, n_scenes + 1):
                 folder, scene = scene_for(work, name, height, seed, count)
@@ -84,6 +87,8 @@ def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0, 
                     per["ar"].append((n, row["AR"], row["AR_MSSD"], row["AR_MSPD"], row["AR_VSD"]))
                     per["add"] += n * row["ADD_recall"]
                     per["adds"] += n * row["ADD-S_recall"]
+                for o, c in row["outcomes"].items():
+                    per["outcomes"][o] += c
                 dets = [d for d in s["detections"] if d.get("source_instance") is not None]
                 per["attitude"] += [d["attitude_right"] for d in dets if d["visible_fraction"] >= 0.7]
                 per["tree_attitude"] += [d["tree_attitude_right"] for d in dets if d["visible_fraction"] >= 0.7]
@@ -122,7 +127,8 @@ def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0, 
                          "ADD-S_recall": per["adds"] / per["targets"] if per["targets"] else None,
                          "attitude_right_visible_0.7": share(per["attitude"]), "attitude_count": len(per["attitude"]),
                          "tree_attitude_right_visible_0.7": share(per["tree_attitude"]),
-                         "top5_correct": share(per["top"]), "detections": per["detections"],
+                         "top5_correct": share(per["top"]), "outcomes": per["outcomes"],
+                         "detections": per["detections"],
                          "ambiguous": per["ambiguous"], "kept_tree": per["kept_tree"],
                          "seconds_mean": sum(per["seconds"]) / len(per["seconds"]),
                          "seconds_max": max(per["seconds"]),
@@ -142,6 +148,10 @@ def report(res):
     def f(x, fmt=".3f"):
         return "-" if x is None else format(x, fmt)
 
+    def outcomes(r):
+        counts = r.get("outcomes")  # a row of an older run has none
+        return " / ".join(str(counts[o]) for o in OUTCOMES) if counts else "-"
+
     lines = ["# Recognition benchmark", "",
              f"Machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, mitsuba {m['mitsuba']}, {m['system']}.",
              f"Scenes of {res['settings']['count']} parts, as many per part and bin as the table says (seeds 1..N), "
@@ -150,21 +160,27 @@ def report(res):
              f"`{res['settings']['verify']}`. AR and ADD(-S) over the instances at least 0.5 visible (pooled over the "
              "scenes); attitude right over the detections from instances at least 0.7 visible (after the "
              "verification / the tree's classification alone); top-5: the share of each scene's 5 best-scored "
-             "detections that are correct (MSSD < 0.1 diameter); time: recognising every candidate region, the "
+             "detections that are correct (MSSD < 0.1 diameter); targets by outcome (visible >= 0.5): a detection "
+             "from its region correct, only wrong ones, a region of it tried and not read, under a tenth of its "
+             "visible pixels in the binary map's regions, or in regions none of which was read as its own "
+             "(merged with a neighbour's, explained by another detection, taken for the bin, too small); "
+             "time: recognising every candidate region, the "
              "maps apart, one scene at a time with "
              f"{res['settings'].get('workers', 1)} verification worker(s)." +
              (f" Run as {res['settings']['parallel']}." if res["settings"].get("parallel") else ""),
              "",
              "| part | bin m | scenes | targets | AR | AR MSSD | AR MSPD | AR VSD | ADD | ADD-S | attitude right (tree) | "
-             "top-5 correct | detections (kept the tree's answer) | recognition s mean / max | maps s | "
+             "top-5 correct | targets found / wrong pose / not read / outside regions / not tried | "
+             "detections (kept the tree's answer) | recognition s mean / max | maps s | "
              "PPF baseline AR (scenes) | PPF s |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
         lines.append(
             f"| {r['part']} | {r['bin_height_m']:.2f} | {r['scenes']} | {r['targets']} | {f(r['AR'])} | {f(r['AR_MSSD'])} | "
             f"{f(r['AR_MSPD'])} | {f(r['AR_VSD'])} | {f(r['ADD_recall'])} | {f(r['ADD-S_recall'])} | "
             f"{f(r['attitude_right_visible_0.7'], '.0%')} ({f(r['tree_attitude_right_visible_0.7'], '.0%')}) of "
-            f"{r['attitude_count']} | {f(r['top5_correct'], '.0%')} | {r['detections']} ({r['kept_tree']}) | "
+            f"{r['attitude_count']} | {f(r['top5_correct'], '.0%')} | {outcomes(r)} | "
+            f"{r['detections']} ({r['kept_tree']}) | "
             f"{r['seconds_mean']:.1f} / {r['seconds_max']:.1f} | {r['maps_seconds_mean']:.1f} | "
             f"{f(r['ppf_AR'])} ({r['ppf_scenes']}) | {f(r['ppf_seconds_mean'], '.0f')} |")
     lines += ["", "Targets (issue 6): AR >= 0.75 (visible >= 0.5); attitude >= 95% right (visible >= 0.7); top-5 >= "

@@ -78,7 +78,8 @@ def cmd_score(args):
             print(f"{name} ({key[len('visible>='):]} visible, {row['targets']} targets, {s['estimates']} estimates): "
                   f"AR {row['AR']:.3f} (MSSD {row['AR_MSSD']:.3f}, MSPD {row['AR_MSPD']:.3f}, "
                   f"VSD {row['AR_VSD']:.3f}); "
-                  f"ADD {row['ADD_recall']:.3f}, ADD-S {row['ADD-S_recall']:.3f}")
+                  f"ADD {row['ADD_recall']:.3f}, ADD-S {row['ADD-S_recall']:.3f}; targets "
+                  + ", ".join(f"{o.replace('_', ' ')} {'?' if c is None else c}" for o, c in row["outcomes"].items()))
     dets = [d for d in scores["detections"] if d.get("source_instance") is not None]
     if dets:
         right = [d["attitude_right"] for d in dets if "attitude_right" in d]

@@ -18,6 +18,16 @@ are the instances at least ``min_visible`` visible (BOP: 0.1).
   gave it, compared by ``tree.tree_file.Tree.attitude_key``: symmetric twins are one), the
   rotation error (degrees, through the symmetries), the translation
   error (mm) and the MSSD against that instance.
+- Per target (``outcomes`` of each visibility level): where each instance was found or lost,
+  the first that holds of :data:`OUTCOMES`: ``found`` (a detection from its region is
+  correct), ``wrong_pose`` (detections came from its regions, none correct), ``not_read``
+  (a region of it was tried and reported as not read), ``outside_regions`` (under
+  :data:`OUTSIDE_SHARE` of its visible pixels lie in any region of the binary map: shadowed,
+  or too dark or too steep for the needle map) and ``not_tried`` (its pixels are in regions,
+  but none was read as its own: merged with a neighbour's, explained by another detection,
+  set aside as the bin, or too small to be a target). A poses file without the region map
+  (written before it was saved) cannot tell the last two apart: both count as ``not_tried``
+  and ``outside_regions`` is None.
 
 The poses file (``binpick.poses/1``, written by :func:`poses_document`) names the scene by the
 SHA-256 of its ``scene.json``, so poses are never scored against another scene.
@@ -39,6 +49,8 @@ CONTINUOUS_STEP_DEG = 360.0 / np.ceil(np.pi / 0.01)  # bop_toolkit's max_sym_dis
 PRUNE = 1.6  # estimate-truth pairs farther apart than this many diameters err past every threshold
 ADD_THRESHOLD = metrics.ADD_THRESHOLD
 ADD_POINTS = 1000  # surface samples for ADD and ADD-S
+OUTCOMES = ("found", "wrong_pose", "not_read", "outside_regions", "not_tried")
+OUTSIDE_SHARE = 0.1  # a target with less of its visible pixels in the binary map's regions is outside them
 
 
 def scene_digest(scene_dir):
@@ -86,13 +98,14 @@ def poses_document(recognition, scene_dir, scene, tree, labels, *, strategy):
         row["region_pixels"] = encode_mask(labels == d.region)
         row["obstacles"] = recognition.obstacles.get(i, [])
         detections.append(row)
+    rejections = [dict(r.to_dict(), region_pixels=encode_mask(labels == r.region)) for r in recognition.rejections]
     return {"schema": POSES_SCHEMA, "scene": str(scene_dir), "scene_sha256": scene_digest(scene_dir),
             "camera": cam.name, "image_size": [cam.width, cam.height],
             "tree": {"part": tree.part.get("name"), "mesh_sha256": tree.part.get("mesh_sha256"),
                      "compiler": tree.settings.get("compiler")},
             "strategy": strategy, "seconds": recognition.seconds,
-            "detections": detections, "rejections": [r.to_dict() for r in recognition.rejections],
-            "bin_regions": list(recognition.bin_regions)}
+            "detections": detections, "rejections": rejections, "bin_regions": list(recognition.bin_regions),
+            "region_map": encode_mask(np.asarray(labels) > 0)}
 
 
 def load_poses(path, scene_dir):
@@ -221,11 +234,12 @@ def score_scene(scene, doc, parts, *, trees=None, min_visible=0.1, camera=0):
                     "ADD-S_recall": metrics.recall(err["adds"] / diameter, scores, ADD_THRESHOLD, targets)}
 
         vis = np.array([g.visible_fraction[camera] for g in gts])
+        levels = {v: [j for j in range(G) if vis[j] >= v] for v in sorted({min_visible, 0.5})}
         out["parts"][name] = {"diameter_m": diameter, "instances_seen": G, "estimates": E,
-                              **{f"visible>={v}": summary([j for j in range(G) if vis[j] >= v])
-                                 for v in sorted({min_visible, 0.5})}}
+                              **{f"visible>={v}": summary(targets) for v, targets in levels.items()}}
         # per-stage diagnostics, per detection, against the instance its region came from
         tree = (trees or {}).get(name)
+        rows = []
         for e, (k, d) in enumerate(ests):
             row = {"detection": k, "part": name, "score": float(d["score"]), "region": d.get("region")}
             src = _source(d, truth.instances, cam)
@@ -247,7 +261,42 @@ def score_scene(scene, doc, parts, *, trees=None, min_visible=0.1, camera=0):
                     row["attitude_right"] = bool(tree.attitude_key(d["attitude"]) in keys)
                     row["tree_attitude_right"] = bool(tree.attitude_key(d.get("tree_attitude", d["attitude"])) in keys)
                     row["true_attitudes"] = sorted(f"S{g2 + 1}" for g2 in seen)
-            out["detections"].append(row)
+            rows.append(row)
+        out["detections"] += rows
+        outcome = _outcomes(gts, rows, doc, truth.instances, cam)
+        for v, targets in levels.items():
+            counts = {o: 0 for o in OUTCOMES}
+            for j in targets:
+                counts[outcome[j]] += 1
+            if "region_map" not in doc:
+                counts["outside_regions"] = None
+            out["parts"][name][f"visible>={v}"]["outcomes"] = counts
+    return out
+
+
+def _outcomes(gts, rows, doc, instances, cam):
+    """Per ground-truth instance of ``gts``: its outcome (module docstring, :data:`OUTCOMES`),
+    from the scored detections ``rows`` of its part and the poses file ``doc``'s rejections and
+    region map."""
+    from_it = {}
+    for row in rows:
+        if row.get("source_instance") is not None:
+            from_it.setdefault(row["source_instance"], []).append(bool(row["correct"]))
+    refused = {_source(r, instances, cam) for r in doc.get("rejections", [])}
+    regions = (decode_mask(doc["region_map"], (cam.height, cam.width), "region_map") if "region_map" in doc
+               else None)
+    out = []
+    for g in gts:
+        if any(from_it.get(g.id, ())):
+            out.append("found")
+        elif g.id in from_it:
+            out.append("wrong_pose")
+        elif g.id in refused:
+            out.append("not_read")
+        else:
+            seen = instances == g.id
+            inside = regions is not None and seen.any() and regions[seen].mean() >= OUTSIDE_SHARE
+            out.append("not_tried" if regions is None or inside else "outside_regions")
     return out
 
 
@@ -277,7 +326,8 @@ def pool_scores(scores, name, *, min_visible=0.5, attitude_visible=0.7, top=5):
     visible, the correct ones (MSSD < 0.1 diameter), the median rotation and translation
     errors; the share of each scene's ``top`` best-scored detections that are correct;
     ``found``: the targets with a correct detection from their own region (each counted
-    once). A number with nothing to count is None."""
+    once); ``outcomes``: the targets counted by outcome (:data:`OUTCOMES`; None where a
+    scene's poses file could not tell). A number with nothing to count is None."""
     key = f"visible>={min_visible}"
     rows = [s["parts"][name][key] for s in scores if name in s["parts"] and key in s["parts"][name]]
     n = sum(r.get("targets", 0) for r in rows)
@@ -295,8 +345,14 @@ def pool_scores(scores, name, *, min_visible=0.5, attitude_visible=0.7, top=5):
             for d in sorted((d for d in s["detections"] if d["part"] == name), key=lambda d: -d["score"])[:top]]
     found = {(k, d["source_instance"]) for k, s in enumerate(scores) for d in s["detections"]
              if d["part"] == name and d.get("correct") and d.get("visible_fraction", 0) >= min_visible}
-    return {"scenes": len(scores), "targets": n, "found": len(found), "AR": pooled("AR"), "AR_MSSD": pooled("AR_MSSD"),
-            "AR_MSPD": pooled("AR_MSPD"), "AR_VSD": pooled("AR_VSD"), "ADD_recall": pooled("ADD_recall"),
+    outcomes = {o: 0 for o in OUTCOMES}
+    for r in rows:
+        for o in OUTCOMES:
+            c = r.get("outcomes", {}).get(o)
+            outcomes[o] = None if c is None or outcomes[o] is None else outcomes[o] + c
+    return {"scenes": len(scores), "targets": n, "found": len(found), "outcomes": outcomes, "AR": pooled("AR"),
+            "AR_MSSD": pooled("AR_MSSD"), "AR_MSPD": pooled("AR_MSPD"), "AR_VSD": pooled("AR_VSD"),
+            "ADD_recall": pooled("ADD_recall"),
             "ADD-S_recall": pooled("ADD-S_recall"), "detections": len(dets), "from_a_part": len(sourced),
             "correct": sum(bool(d["correct"]) for d in sourced),
             "attitude_count": len(seen), "attitude_right": share([d["attitude_right"] for d in seen]),

@@ -11,6 +11,7 @@ from binpick.bench_cli import compare_reports
 from binpick.cli import main
 from binpick.progress import Progress
 from scenes.errors import InputError
+from sim.score import OUTCOMES
 
 SMALL = dict(scenes=1, count=4, quality="fast", picks=1, pick_quality="fast", tree_samples=8)
 
@@ -77,6 +78,10 @@ def test_report_page_shows_every_figure_and_the_numbers(bench):
         assert img is not None and img.shape[0] > 100 and img.shape[1] > 300
         assert f'src="figures/{name}"' in page
     assert f"{report['recognition']['holed_block']['AR']:.3f}" in page
+    # every target counted once, by where it was found or lost
+    r = report["recognition"]["holed_block"]
+    assert sum(r["outcomes"].values()) == r["targets"] and r["outcomes"]["found"] == r["found"]
+    assert " / ".join(str(r["outcomes"][o]) for o in OUTCOMES) in page
 
 
 @pytest.mark.slow

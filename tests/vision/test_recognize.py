@@ -17,7 +17,7 @@ from scenes.transforms import axis_angle_matrix, make_transform, rotation_angle
 from sim.drop import Instance
 from sim.rig import Quality
 from sim.scene_folder import load_scene, render_instances, write_scene
-from sim.score import load_poses, poses_document, score_scene
+from sim.score import encode_mask, load_poses, poses_document, pool_scores, score_scene
 from tree.tree_file import save_tree
 from vision.maps import compute_maps
 from vision.recognize import MIN_SCORE, Model, recognize
@@ -185,6 +185,7 @@ def test_recognize_and_score_from_the_command_line(scene_dir, tree, tmp_path, ca
     doc = json.loads(poses.read_text())
     assert doc["schema"] == "binpick.poses/1" and len(doc["detections"]) == 1
     assert {"T_cam_obj", "T_world_obj", "score", "trace", "obstacles", "region_pixels"} <= set(doc["detections"][0])
+    assert doc["region_map"] and all("region_pixels" in r for r in doc["rejections"])
     scores = tmp_path / "scores.json"
     assert main(["score", str(scene_dir), "--poses", str(poses), "--tree", str(tree_file), "--out", str(scores)]) == 0
     assert json.loads(scores.read_text())["parts"]["holed_block"]["visible>=0.1"]["AR_MSSD"] == 1.0
@@ -193,6 +194,7 @@ def test_recognize_and_score_from_the_command_line(scene_dir, tree, tmp_path, ca
     assert picture.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     out = capsys.readouterr().out
     assert "AR" in out and "representative attitude right 1 of 1" in out
+    assert "targets found 1, wrong pose 0, not read 0, outside regions 0, not tried 0" in out
     # a tree for a part the scene does not hold: one line, exit 2
     other = tmp_path / "other.json"
     save_tree(dataclasses.replace(tree, part={"name": "gear", "mesh_sha256": "0" * 64, "faces": 3}), other)
@@ -316,19 +318,25 @@ def test_placed_instances_must_be_numbered_in_order(part):
                          parts={"holed_block": part})
 
 
-def test_scoring_matches_each_estimate_to_its_own_instance_among_several(part, tmp_path):
-    """Two blocks side by side: the truth, given in the other order, scores AR 1; an estimate
-    moved onto the other block's place is matched to that block, and the first block is then
-    missed."""
+@pytest.fixture(scope="module")
+def two_blocks(part, tmp_path_factory):
+    """Two blocks side by side in the tray, at 160 x 120."""
     recipe = SceneRecipe.from_dict(dict(TRAY, parts=[{"part": "holed_block", "count": 2}]))
     lowest = -np.asarray(part.mesh.vertices)[:, 2].min()
     poses = [make_transform(axis_angle_matrix(np.array([0.0, 0.0, 1.0]), a), [x, 0.0, lowest])
              for a, x in ((0.3, -0.05), (1.2, 0.05))]
     scene = render_instances(recipe, [Instance(k, "holed_block", T) for k, T in enumerate(poses)],
                              Quality("t", 160, 120, 4, 3), parts={"holed_block": part})
-    out = tmp_path / "two"
+    out = tmp_path_factory.mktemp("scene") / "two"
     write_scene(scene, out)
-    scene = load_scene(out)
+    return load_scene(out)
+
+
+def test_scoring_matches_each_estimate_to_its_own_instance_among_several(part, two_blocks):
+    """Two blocks side by side: the truth, given in the other order, scores AR 1; an estimate
+    moved onto the other block's place is matched to that block, and the first block is then
+    missed."""
+    scene = two_blocks
     T = [scene.instances[k].T_cam_obj[0] for k in (0, 1)]
 
     def doc(*poses_and_scores):
@@ -339,6 +347,50 @@ def test_scoring_matches_each_estimate_to_its_own_instance_among_several(part, t
     assert both["visible>=0.1"]["targets"] == 2 and both["visible>=0.1"]["AR"] == 1.0
     one = score_scene(scene, doc((T[1], 0.9), (T[1], 0.8)), {"holed_block": part})["parts"]["holed_block"]
     assert one["visible>=0.1"]["AR_MSSD"] == 0.5  # two estimates of block 1: one matched, block 0 missed
+
+
+def test_each_target_is_counted_where_it_was_found_or_lost(part, two_blocks):
+    """Block 0 found from its own pixels each time; block 1 given each outcome in turn: a wrong
+    pose from its region, its region refused, none of it in the region map, all of it there but
+    not read; a poses file without the region map cannot tell the last two apart."""
+    scene = two_blocks
+    T = [scene.instances[k].T_cam_obj[0] for k in (0, 1)]
+    masks = [scene.truths[0].instances == k for k in (0, 1)]
+    turned = T[1].copy()
+    turned[:3, :3] = T[1][:3, :3] @ axis_angle_matrix(np.array([1.0, 0.0, 0.0]), np.pi / 2)
+
+    def det(P, mask, score):
+        return {"part": "holed_block", "T_cam_obj": P.tolist(), "score": score, "region_pixels": encode_mask(mask)}
+
+    def outcomes(*dets, rejected=(), regions=(0, 1)):
+        doc = {"camera": "cam0", "detections": list(dets),
+               "rejections": [{"region": 9, "reason": "-", "region_pixels": encode_mask(m)} for m in rejected]}
+        if regions is not None:
+            doc["region_map"] = encode_mask(np.any([masks[k] for k in regions], axis=0))
+        scores = score_scene(scene, doc, {"holed_block": part})
+        return scores["parts"]["holed_block"]["visible>=0.1"]["outcomes"]
+
+    found = det(T[0], masks[0], 0.9)
+    rest = {"not_read": 0, "outside_regions": 0, "not_tried": 0}
+    assert outcomes(found, det(turned, masks[1], 0.5)) == {"found": 1, "wrong_pose": 1, **rest}
+    assert outcomes(found, det(T[1], masks[1], 0.5)) == {"found": 2, "wrong_pose": 0, **rest}
+    assert outcomes(found, rejected=[masks[1]]) == {"found": 1, "wrong_pose": 0, **dict(rest, not_read=1)}
+    assert outcomes(found, regions=(0,)) == {"found": 1, "wrong_pose": 0, **dict(rest, outside_regions=1)}
+    assert outcomes(found) == {"found": 1, "wrong_pose": 0, **dict(rest, not_tried=1)}
+    assert outcomes(found, regions=None) == {"found": 1, "wrong_pose": 0, "not_read": 0, "outside_regions": None,
+                                             "not_tried": 1}
+    # a target with a tenth of its visible pixels in the regions is inside them, with less outside
+    ys, xs = np.nonzero(masks[1])
+    for share, expected in ((0.1, "not_tried"), (0.09, "outside_regions")):
+        some = np.zeros_like(masks[1])
+        k = int(np.ceil(share * len(ys)))
+        some[ys[:k], xs[:k]] = True
+        doc = {"camera": "cam0", "detections": [found], "region_map": encode_mask(masks[0] | some)}
+        got = score_scene(scene, doc, {"holed_block": part})["parts"]["holed_block"]["visible>=0.1"]["outcomes"]
+        assert got[expected] == 1, (share, got)
+    pooled = pool_scores([score_scene(scene, {"camera": "cam0", "detections": [found], "region_map": encode_mask(
+        masks[0])}, {"holed_block": part})] * 2, "holed_block", min_visible=0.1)
+    assert pooled["outcomes"] == {"found": 2, "wrong_pose": 0, "not_read": 0, "outside_regions": 2, "not_tried": 0}
 
 
 def test_the_attitude_a_pose_shows_is_the_group_of_its_nearest_dome_direction(tree):
