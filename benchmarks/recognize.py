@@ -32,7 +32,7 @@ from scenes.library import builtin_names, load_part  # noqa: E402
 from scenes.recipe import BinSpec, PartCount, RigSpec, SceneRecipe  # noqa: E402
 
 from benchmarks.machine import machine, write_results  # noqa: E402
-from sim.score import OUTCOMES  # noqa: E402
+from sim.score import OUTCOMES, outcomes_text  # noqa: E402
 
 TOP = 5
 
@@ -148,10 +148,6 @@ def report(res):
     def f(x, fmt=".3f"):
         return "-" if x is None else format(x, fmt)
 
-    def outcomes(r):
-        counts = r.get("outcomes")  # a row of an older run has none
-        return " / ".join(str(counts[o]) for o in OUTCOMES) if counts else "-"
-
     lines = ["# Recognition benchmark", "",
              f"Machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, mitsuba {m['mitsuba']}, {m['system']}.",
              f"Scenes of {res['settings']['count']} parts, as many per part and bin as the table says (seeds 1..N), "
@@ -161,9 +157,9 @@ def report(res):
              "scenes); attitude right over the detections from instances at least 0.7 visible (after the "
              "verification / the tree's classification alone); top-5: the share of each scene's 5 best-scored "
              "detections that are correct (MSSD < 0.1 diameter); targets by outcome (visible >= 0.5): a detection "
-             "from its region correct, only wrong ones, a region of it tried and not read, under a tenth of its "
+             "from its region correct, only wrong ones, a region of it read and refused, under a tenth of its "
              "visible pixels in the binary map's regions, or in regions none of which was read as its own "
-             "(merged with a neighbour's, explained by another detection, taken for the bin, too small); "
+             "(merged with a neighbour's, too small, explained by another detection, taken for the bin); "
              "time: recognising every candidate region, the "
              "maps apart, one scene at a time with "
              f"{res['settings'].get('workers', 1)} verification worker(s)." +
@@ -179,7 +175,7 @@ def report(res):
             f"| {r['part']} | {r['bin_height_m']:.2f} | {r['scenes']} | {r['targets']} | {f(r['AR'])} | {f(r['AR_MSSD'])} | "
             f"{f(r['AR_MSPD'])} | {f(r['AR_VSD'])} | {f(r['ADD_recall'])} | {f(r['ADD-S_recall'])} | "
             f"{f(r['attitude_right_visible_0.7'], '.0%')} ({f(r['tree_attitude_right_visible_0.7'], '.0%')}) of "
-            f"{r['attitude_count']} | {f(r['top5_correct'], '.0%')} | {outcomes(r)} | "
+            f"{r['attitude_count']} | {f(r['top5_correct'], '.0%')} | {outcomes_text(r.get('outcomes'))} | "
             f"{r['detections']} ({r['kept_tree']}) | "
             f"{r['seconds_mean']:.1f} / {r['seconds_max']:.1f} | {r['maps_seconds_mean']:.1f} | "
             f"{f(r['ppf_AR'])} ({r['ppf_scenes']}) | {f(r['ppf_seconds_mean'], '.0f')} |")

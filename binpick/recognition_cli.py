@@ -54,7 +54,7 @@ def cmd_score(args):
 
     from scenes.files import atomic_write_json
     from sim.scene_folder import load_scene
-    from sim.score import load_poses, score_scene
+    from sim.score import load_poses, outcomes_text, score_scene
     from tree.tree_file import load_tree
 
     if not 0.0 <= args.min_visible <= 1.0:
@@ -79,7 +79,7 @@ def cmd_score(args):
                   f"AR {row['AR']:.3f} (MSSD {row['AR_MSSD']:.3f}, MSPD {row['AR_MSPD']:.3f}, "
                   f"VSD {row['AR_VSD']:.3f}); "
                   f"ADD {row['ADD_recall']:.3f}, ADD-S {row['ADD-S_recall']:.3f}; targets "
-                  + ", ".join(f"{o.replace('_', ' ')} {'?' if c is None else c}" for o, c in row["outcomes"].items()))
+                  f"{outcomes_text(row['outcomes'], names=True)}")
     dets = [d for d in scores["detections"] if d.get("source_instance") is not None]
     if dets:
         right = [d["attitude_right"] for d in dets if "attitude_right" in d]

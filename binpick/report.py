@@ -369,17 +369,10 @@ def _pct(x):
     return "-" if x is None else f"{100 * x:.0f}%"
 
 
-def _outcomes(counts):
-    """The targets by outcome (``sim.score.OUTCOMES``), or "-" for a report saved without them."""
-    from sim.score import OUTCOMES
-
-    if not counts:
-        return "-"
-    return " / ".join("?" if counts.get(o) is None else str(counts[o]) for o in OUTCOMES)
-
-
 def summary_rows(report):
     """``(header, rows)``: the report's one table, per part (also printed by ``binpick bench``)."""
+    from sim.score import outcomes_text
+
     header = ["part", "scenes", "targets", "AR", "MSSD", "MSPD", "VSD", "attitude right", "top-5 correct",
               "found / wrong pose / not read / outside regions / not tried", "s / scene", "picks", "failures"]
     rows = []
@@ -389,7 +382,7 @@ def summary_rows(report):
         fails = ", ".join(f"{k} {v}" for k, v in sorted(p["reasons"].items()) if k != "picked") if p else "-"
         rows.append([name, str(r["scenes"]), str(r["targets"]), _f(r["AR"]), _f(r["AR_MSSD"]), _f(r["AR_MSPD"]),
                      _f(r["AR_VSD"]), f"{_pct(r['attitude_right'])} of {r['attitude_count']}", _pct(r["top5_correct"]),
-                     _outcomes(r.get("outcomes")), _f(r["recognition_s_mean"], ".1f"), picks, fails or "none"])
+                     outcomes_text(r.get("outcomes")), _f(r["recognition_s_mean"], ".1f"), picks, fails or "none"])
     return header, rows
 
 
@@ -445,9 +438,9 @@ visible. Attitude right: the representative attitude (the tree's class of the vi
 verification, for detections from instances at least 0.7 visible. Top-5 correct: the share of each scene's five
 best-scored detections whose pose is within 0.1 of the part's diameter (MSSD). Found / wrong pose / not read / outside
 regions / not tried: the targets (at least 0.5 visible) with a correct detection from their region; with detections,
-none correct; with a region refused; with under a tenth of their visible pixels in the binary map's regions; in regions
-none of which was read as their own (merged, explained by another detection, taken for the bin). s / scene: recognising
-every candidate region (the maps apart). Picks: successful of attempted (lifted 10 cm and held 1 s, nothing else
+none correct; with a region read and refused; with under a tenth of their visible pixels in the binary map's regions;
+in regions none of which was read as their own (merged with a neighbour's, too small, explained by another detection,
+taken for the bin). s / scene: recognising every candidate region (the maps apart). Picks: successful of attempted (lifted 10 cm and held 1 s, nothing else
 lifted).</p>
 <h2>Pictures</h2>{figures}
 <h2>Scenes</h2>{scenes}

@@ -21,13 +21,17 @@ are the instances at least ``min_visible`` visible (BOP: 0.1).
 - Per target (``outcomes`` of each visibility level): where each instance was found or lost,
   the first that holds of :data:`OUTCOMES`: ``found`` (a detection from its region is
   correct), ``wrong_pose`` (detections came from its regions, none correct), ``not_read``
-  (a region of it was tried and reported as not read), ``outside_regions`` (under
-  :data:`OUTSIDE_SHARE` of its visible pixels lie in any region of the binary map: shadowed,
-  or too dark or too steep for the needle map) and ``not_tried`` (its pixels are in regions,
-  but none was read as its own: merged with a neighbour's, explained by another detection,
-  set aside as the bin, or too small to be a target). A poses file without the region map
-  (written before it was saved) cannot tell the last two apart: both count as ``not_tried``
-  and ``outside_regions`` is None.
+  (a region of it was read and refused: its features or depth could not be measured, no
+  pose had the maps' support, or its pose was a better detection's), ``outside_regions``
+  (under :data:`OUTSIDE_SHARE` of its visible pixels lie in the binary map's regions:
+  shadowed, too steep or too dark for the needle map, or in pieces under a region's least
+  size) and ``not_tried`` (its pixels are in regions, none of them read as its own: merged
+  with a neighbour's region, too small to be a target, explained by another region's
+  detection, set aside as the bin, or past the targets asked for). A region counts for the
+  instance most of its pixels show, whichever part's tree refused it. A poses file written
+  before the region map was kept (2026-12-18) tells neither refused regions nor the region
+  map: ``not_read`` and ``outside_regions`` are None there, and those targets count as
+  ``not_tried``.
 
 The poses file (``binpick.poses/1``, written by :func:`poses_document`) names the scene by the
 SHA-256 of its ``scene.json``, so poses are never scored against another scene.
@@ -51,6 +55,7 @@ ADD_THRESHOLD = metrics.ADD_THRESHOLD
 ADD_POINTS = 1000  # surface samples for ADD and ADD-S
 OUTCOMES = ("found", "wrong_pose", "not_read", "outside_regions", "not_tried")
 OUTSIDE_SHARE = 0.1  # a target with less of its visible pixels in the binary map's regions is outside them
+READ_REJECTIONS = ("unread", "merged")  # vision.recognize.Rejection kinds of a region read and refused
 
 
 def scene_digest(scene_dir):
@@ -83,7 +88,7 @@ def decode_mask(runs, shape, where="region_pixels"):
             if start < 0 or length < 0 or start + length > size:
                 raise ValueError
             m[start:start + length] = True
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InputError(f"{where}: not runs [start, length] within a {shape[1]}x{shape[0]} image") from None
     return m.reshape(shape)
 
@@ -128,6 +133,9 @@ def load_poses(path, scene_dir):
     dets = doc.get("detections")
     if not isinstance(dets, list):
         raise InputError(f"{where}: 'detections' is not a list")
+    rejections = doc.get("rejections", [])
+    if not isinstance(rejections, list) or not all(isinstance(r, dict) for r in rejections):
+        raise InputError(f"{where}: 'rejections' is not a list of refused regions (objects)")
     for k, d in enumerate(dets):
         try:
             T = np.asarray(d["T_cam_obj"], dtype=np.float64)
@@ -268,8 +276,8 @@ def score_scene(scene, doc, parts, *, trees=None, min_visible=0.1, camera=0):
             counts = {o: 0 for o in OUTCOMES}
             for j in targets:
                 counts[outcome[j]] += 1
-            if "region_map" not in doc:
-                counts["outside_regions"] = None
+            if "region_map" not in doc:  # written before the region map and the refused regions' pixels were kept
+                counts["not_read"] = counts["outside_regions"] = None
             out["parts"][name][f"visible>={v}"]["outcomes"] = counts
     return out
 
@@ -282,8 +290,9 @@ def _outcomes(gts, rows, doc, instances, cam):
     for row in rows:
         if row.get("source_instance") is not None:
             from_it.setdefault(row["source_instance"], []).append(bool(row["correct"]))
-    refused = {_source(r, instances, cam) for r in doc.get("rejections", [])}
-    regions = (decode_mask(doc["region_map"], (cam.height, cam.width), "region_map") if "region_map" in doc
+    refused = {_source(r, instances, cam, f"rejection {k}'s region_pixels")
+               for k, r in enumerate(doc.get("rejections") or []) if r.get("kind", "unread") in READ_REJECTIONS}
+    regions = (decode_mask(doc["region_map"], (cam.height, cam.width), "poses: region_map") if "region_map" in doc
                else None)
     out = []
     for g in gts:
@@ -300,18 +309,32 @@ def _outcomes(gts, rows, doc, instances, cam):
     return out
 
 
+def outcomes_text(counts, *, names=False):
+    """The targets by outcome (``outcomes`` of :func:`score_scene` or :func:`pool_scores`) as
+    text: ``"12 / 6 / 0 / 1 / 1"`` in :data:`OUTCOMES`' order, or with ``names``
+    ``"found 12, wrong pose 6, ..."``; ``?`` for a count the poses could not tell, ``-`` for
+    none given (scores saved before outcomes were counted)."""
+    if not counts:
+        return "-"
+    shown = ["?" if counts.get(o) is None else str(counts[o]) for o in OUTCOMES]
+    if names:
+        return ", ".join(f"{o.replace('_', ' ')} {c}" for o, c in zip(OUTCOMES, shown))
+    return " / ".join(shown)
+
+
 def scoring_rotations(part):
     """The part's symmetry rotations as BOP samples them: continuous axes every
     :data:`CONTINUOUS_STEP_DEG` (so an estimate right up to the symmetry scores near zero)."""
     return part.symmetry.rotations(continuous_step_deg=CONTINUOUS_STEP_DEG)
 
 
-def _source(detection, instances, cam):
-    """The ground-truth instance id most of the detection's region pixels show, or None."""
+def _source(detection, instances, cam, where="region_pixels"):
+    """The ground-truth instance id most of the detection's (or refused region's) region pixels
+    show, or None."""
     runs = detection.get("region_pixels")
     if not runs:
         return None
-    mask = decode_mask(runs, (cam.height, cam.width))
+    mask = decode_mask(runs, (cam.height, cam.width), where)
     ids = instances[mask]
     ids = ids[ids >= 0]
     return int(np.bincount(ids).argmax()) if len(ids) else None

@@ -134,16 +134,24 @@ class Detection:
         return d
 
 
+REJECTION_KINDS = ("unread", "merged", "small", "explained")
+
+
 @dataclass(frozen=True, eq=False)
 class Rejection:
-    """A target region that was not read, and why."""
+    """A target region that was not read, and why. ``kind`` (:data:`REJECTION_KINDS`):
+    ``unread``, read and refused (its features or depth cannot be measured, no work region
+    fits, or no pose the maps support); ``merged``, read, but its pose was that of a better
+    detection; ``small``, too small to be a target; ``explained``, its pixels already
+    explained by another region's detection (never read)."""
 
     region: int
     reason: str
     trace: list = field(default_factory=list)
+    kind: str = "unread"
 
     def to_dict(self):
-        return {"region": self.region, "reason": self.reason, "trace": self.trace}
+        return {"region": self.region, "reason": self.reason, "kind": self.kind, "trace": self.trace}
 
 
 @dataclass(frozen=True, eq=False)
@@ -506,7 +514,7 @@ def candidate_regions(regions, tree, part, bin_spec):
     maps = regions.maps
     on_bin = bin_regions(regions, bin_spec, part_height=float(np.min(part.mesh.extents)))
     least = tree.sensor.min_face_pixels
-    rejected = [Rejection(r.label, f"{r.area} pixels, under the {least} a detectable face needs")
+    rejected = [Rejection(r.label, f"{r.area} pixels, under the {least} a detectable face needs", kind="small")
                 for r in maps.regions if r.label not in on_bin and r.area < least]
     return [r.label for r in maps.regions if r.label not in on_bin and r.area >= least], rejected, on_bin
 
@@ -536,7 +544,8 @@ def recognize(maps, camera, tree, part, bin_spec, *, strategy="height", limit=No
     with Workers(DepthCheck(model, maps, camera), 1 if verify_mode == "none" else workers) as pool:
         for label in order:
             if label in consumed:
-                rejected.append(Rejection(label, f"explained by region {consumed[label]}'s detection (the same part)"))
+                rejected.append(Rejection(label, f"explained by region {consumed[label]}'s detection (the same part)",
+                                          kind="explained"))
                 continue
             out = read_region(model, regions, label, brothers_of(regions, label, candidates, model.span),
                               workers=pool, mode=verify_mode, min_score=min_score)
@@ -546,6 +555,7 @@ def recognize(maps, camera, tree, part, bin_spec, *, strategy="height", limit=No
                     consumed.setdefault(b, label)
     kept, merged = suppress(found, model.span, np.asarray(part.mesh.vertices), model.symmetries)
     rejected += [Rejection(d.region, f"the same part as region {better.region}'s detection, which scored higher "
-                                     f"({better.score:.2f} against {d.score:.2f})", d.trace) for d, better in merged]
+                                     f"({better.score:.2f} against {d.score:.2f})", d.trace, kind="merged")
+                 for d, better in merged]
     world = {i: obstacles(d, regions, candidates, model.span) for i, d in enumerate(kept)}
     return Recognition(tuple(kept), tuple(rejected), tuple(on_bin), world, time.perf_counter() - t0)

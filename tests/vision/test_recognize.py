@@ -143,7 +143,7 @@ def test_the_poses_do_not_depend_on_the_number_of_workers(recognised, tree, part
         assert np.array_equal(a.T_cam_obj, b.T_cam_obj) and a.score == b.score and a.region == b.region
 
 
-def test_a_pose_the_maps_barely_support_is_reported_as_a_region_not_read(recognised, tree, part):
+def test_a_pose_the_maps_barely_support_is_reported_as_a_region_not_read(recognised, tree, part, scene_dir):
     scene, maps, rec = recognised
     best = rec.detections[0]
     assert best.score >= MIN_SCORE
@@ -153,6 +153,12 @@ def test_a_pose_the_maps_barely_support_is_reported_as_a_region_not_read(recogni
     why = next(r for r in strict.rejections if r.region == best.region)
     assert f"scored {best.score:.3f}, under the" in why.reason and "hypotheses" in why.reason
     assert why.trace[-1].get("step") == "verification" and why.trace[-1]["score"] == best.score
+    assert why.kind == "unread"
+    # ... and scored, the block is a target whose region was read and refused
+    doc = poses_document(strict, scene_dir, scene, tree, maps.labels, strategy="height")
+    assert doc["region_map"] and next(r for r in doc["rejections"] if r["region"] == best.region)["region_pixels"]
+    counts = score_scene(scene, doc, {"holed_block": part})["parts"]["holed_block"]["visible>=0.1"]["outcomes"]
+    assert counts == {"found": 0, "wrong_pose": 0, "not_read": 1, "outside_regions": 0, "not_tried": 0}
     for bad in (-0.1, 1.5, "high", True):
         with pytest.raises(InputError, match="min_score"):
             recognize(maps, scene.cameras[0], tree, part, scene.recipe.bin, min_score=bad)
@@ -175,6 +181,12 @@ def test_bad_inputs_raise_the_documented_errors(recognised, tree, scene_dir, tmp
     bad.write_text(json.dumps({"schema": "binpick.poses/1", "scene_sha256": "0" * 64, "detections": []}))
     with pytest.raises(InputError, match="made from another scene"):
         load_poses(bad, scene_dir)
+    from sim.score import scene_digest
+
+    bad.write_text(json.dumps({"schema": "binpick.poses/1", "scene_sha256": scene_digest(scene_dir), "detections": [],
+                               "rejections": [3]}))
+    with pytest.raises(InputError, match="'rejections' is not a list of refused regions"):
+        load_poses(bad, scene_dir)
 
 
 def test_recognize_and_score_from_the_command_line(scene_dir, tree, tmp_path, capsys):
@@ -185,7 +197,7 @@ def test_recognize_and_score_from_the_command_line(scene_dir, tree, tmp_path, ca
     doc = json.loads(poses.read_text())
     assert doc["schema"] == "binpick.poses/1" and len(doc["detections"]) == 1
     assert {"T_cam_obj", "T_world_obj", "score", "trace", "obstacles", "region_pixels"} <= set(doc["detections"][0])
-    assert doc["region_map"] and all("region_pixels" in r for r in doc["rejections"])
+    assert doc["region_map"]
     scores = tmp_path / "scores.json"
     assert main(["score", str(scene_dir), "--poses", str(poses), "--tree", str(tree_file), "--out", str(scores)]) == 0
     assert json.loads(scores.read_text())["parts"]["holed_block"]["visible>=0.1"]["AR_MSSD"] == 1.0
@@ -349,10 +361,13 @@ def test_scoring_matches_each_estimate_to_its_own_instance_among_several(part, t
     assert one["visible>=0.1"]["AR_MSSD"] == 0.5  # two estimates of block 1: one matched, block 0 missed
 
 
-def test_each_target_is_counted_where_it_was_found_or_lost(part, two_blocks):
+def test_each_target_is_counted_where_it_was_found_or_lost(part, two_blocks, monkeypatch):
     """Block 0 found from its own pixels each time; block 1 given each outcome in turn: a wrong
-    pose from its region, its region refused, none of it in the region map, all of it there but
-    not read; a poses file without the region map cannot tell the last two apart."""
+    pose from its region, its region read and refused, none of it in the region map, all of it
+    there but not read as its own; the first that holds counts; a poses file without the region
+    map cannot tell the last three apart."""
+    import sim.score
+
     scene = two_blocks
     T = [scene.instances[k].T_cam_obj[0] for k in (0, 1)]
     masks = [scene.truths[0].instances == k for k in (0, 1)]
@@ -362,35 +377,54 @@ def test_each_target_is_counted_where_it_was_found_or_lost(part, two_blocks):
     def det(P, mask, score):
         return {"part": "holed_block", "T_cam_obj": P.tolist(), "score": score, "region_pixels": encode_mask(mask)}
 
-    def outcomes(*dets, rejected=(), regions=(0, 1)):
+    def outcomes(*dets, rejected=(), regions=(masks[0], masks[1])):
         doc = {"camera": "cam0", "detections": list(dets),
-               "rejections": [{"region": 9, "reason": "-", "region_pixels": encode_mask(m)} for m in rejected]}
+               "rejections": [{"region": 9, "reason": "-", "kind": kind, "region_pixels": encode_mask(m)}
+                              for m, kind in rejected]}
         if regions is not None:
-            doc["region_map"] = encode_mask(np.any([masks[k] for k in regions], axis=0))
+            doc["region_map"] = encode_mask(np.any(regions, axis=0))
         scores = score_scene(scene, doc, {"holed_block": part})
         return scores["parts"]["holed_block"]["visible>=0.1"]["outcomes"]
 
+    def only(**counts):
+        return {o: counts.get(o, 0) for o in ("found", "wrong_pose", "not_read", "outside_regions", "not_tried")}
+
     found = det(T[0], masks[0], 0.9)
-    rest = {"not_read": 0, "outside_regions": 0, "not_tried": 0}
-    assert outcomes(found, det(turned, masks[1], 0.5)) == {"found": 1, "wrong_pose": 1, **rest}
-    assert outcomes(found, det(T[1], masks[1], 0.5)) == {"found": 2, "wrong_pose": 0, **rest}
-    assert outcomes(found, rejected=[masks[1]]) == {"found": 1, "wrong_pose": 0, **dict(rest, not_read=1)}
-    assert outcomes(found, regions=(0,)) == {"found": 1, "wrong_pose": 0, **dict(rest, outside_regions=1)}
-    assert outcomes(found) == {"found": 1, "wrong_pose": 0, **dict(rest, not_tried=1)}
-    assert outcomes(found, regions=None) == {"found": 1, "wrong_pose": 0, "not_read": 0, "outside_regions": None,
-                                             "not_tried": 1}
-    # a target with a tenth of its visible pixels in the regions is inside them, with less outside
+    assert outcomes(found, det(turned, masks[1], 0.5)) == only(found=1, wrong_pose=1)
+    assert outcomes(found, det(T[1], masks[1], 0.5)) == only(found=2)
+    for kind in ("unread", "merged"):  # read, and refused
+        assert outcomes(found, rejected=[(masks[1], kind)]) == only(found=1, not_read=1)
+    for kind in ("small", "explained"):  # never read
+        assert outcomes(found, rejected=[(masks[1], kind)]) == only(found=1, not_tried=1)
+    assert outcomes(found, regions=(masks[0],)) == only(found=1, outside_regions=1)
+    assert outcomes(found) == only(found=1, not_tried=1)
+    # the first that holds: a wrong pose before a refusal, a refusal before the region map
+    assert outcomes(found, det(turned, masks[1], 0.5), rejected=[(masks[1], "unread")]) == only(found=1, wrong_pose=1)
+    assert outcomes(found, rejected=[(masks[1], "unread")], regions=(masks[0],)) == only(found=1, not_read=1)
+    # a poses file from before the region map was kept: its refused regions have no pixels either
+    old = {"camera": "cam0", "detections": [found], "rejections": [{"region": 9, "reason": "-"}]}
+    assert score_scene(scene, old, {"holed_block": part})["parts"]["holed_block"]["visible>=0.1"]["outcomes"] == dict(
+        only(found=1, not_tried=1), not_read=None, outside_regions=None)
+    # at the share of its visible pixels in the regions it is inside them, under it outside
     ys, xs = np.nonzero(masks[1])
-    for share, expected in ((0.1, "not_tried"), (0.09, "outside_regions")):
+    k = len(ys) // 3
+    monkeypatch.setattr(sim.score, "OUTSIDE_SHARE", k / len(ys))
+    for n, expected in ((k, "not_tried"), (k - 1, "outside_regions")):
         some = np.zeros_like(masks[1])
-        k = int(np.ceil(share * len(ys)))
-        some[ys[:k], xs[:k]] = True
-        doc = {"camera": "cam0", "detections": [found], "region_map": encode_mask(masks[0] | some)}
-        got = score_scene(scene, doc, {"holed_block": part})["parts"]["holed_block"]["visible>=0.1"]["outcomes"]
-        assert got[expected] == 1, (share, got)
-    pooled = pool_scores([score_scene(scene, {"camera": "cam0", "detections": [found], "region_map": encode_mask(
-        masks[0])}, {"holed_block": part})] * 2, "holed_block", min_visible=0.1)
-    assert pooled["outcomes"] == {"found": 2, "wrong_pose": 0, "not_read": 0, "outside_regions": 2, "not_tried": 0}
+        some[ys[:n], xs[:n]] = True
+        assert outcomes(found, regions=(masks[0], some))[expected] == 1, (n, expected)
+    monkeypatch.undo()
+    # pooled over scenes, a count one scene could not tell is unknown in the sum
+    seen = score_scene(scene, {"camera": "cam0", "detections": [found], "region_map": encode_mask(masks[0])},
+                       {"holed_block": part})
+    assert pool_scores([seen, seen], "holed_block", min_visible=0.1)["outcomes"] == only(found=2, outside_regions=2)
+    unknown = score_scene(scene, old, {"holed_block": part})
+    assert pool_scores([seen, unknown], "holed_block", min_visible=0.1)["outcomes"] == dict(
+        only(found=2, not_tried=1), not_read=None, outside_regions=None)
+    # a region map that is not runs within the image: one line naming it
+    with pytest.raises(InputError, match="region_map: not runs"):
+        score_scene(scene, {"camera": "cam0", "detections": [found], "region_map": [[10 ** 9, 5]]},
+                    {"holed_block": part})
 
 
 def test_the_attitude_a_pose_shows_is_the_group_of_its_nearest_dome_direction(tree):
