@@ -440,8 +440,8 @@ best-scored detections whose pose is within 0.1 of the part's diameter (MSSD). F
 regions / not tried: the targets (at least 0.5 visible) with a correct detection from their region; with detections,
 none correct; with a region read and refused; with under a tenth of their visible pixels in the binary map's regions;
 in regions none of which was read as their own (merged with a neighbour's, too small, explained by another detection,
-taken for the bin). s / scene: recognising every candidate region (the maps apart). Picks: successful of attempted (lifted 10 cm and held 1 s, nothing else
-lifted).</p>
+taken for the bin). s / scene: recognising every candidate region (the maps apart). Picks: successful of attempted
+(lifted 10 cm and held 1 s, nothing else lifted).</p>
 <h2>Pictures</h2>{figures}
 <h2>Scenes</h2>{scenes}
 <p class="small">Scenes are kept in <code>{html.escape(report['work'])}</code>; each scene's poses are in
