@@ -7,8 +7,9 @@ The set (:data:`SET`): two parts, two scenes each of :data:`COUNT` parts in a 0.
 trees compiled for the default rig from :data:`TREE_SAMPLES` observations per attitude. Per
 part it records AR (MSSD, MSPD, VSD) over the instances at least 0.1 visible and the
 per-stage numbers: detections, correct ones (MSSD < 0.1 diameter), the representative
-attitude right after the verification and from the tree alone, and the median rotation and
-translation errors.
+attitude right after the verification and from the tree alone, the median rotation and
+translation errors, and the targets by where they were found or lost (``targets_found``,
+``targets_wrong_pose``, ... : :data:`sim.score.OUTCOMES`).
 
 ``binpick accuracy`` runs the set and compares it with the baseline
 (``tests/data/accuracy_baseline.json``); ``binpick accuracy --refresh`` rewrites the baseline,
@@ -53,7 +54,7 @@ def run_set(work, *, progress=None, trees=None):
     from scenes.library import load_part
     from scenes.recipe import BinSpec, PartCount, RigSpec, SceneRecipe
     from sim.scene_folder import load_scene, render_scene, write_scene
-    from sim.score import poses_document, score_scene
+    from sim.score import OUTCOMES, poses_document, score_scene
     from tree.apparent import Sensor
     from tree.compile import cached_tree
     from vision.maps import compute_maps
@@ -111,7 +112,8 @@ def run_set(work, *, progress=None, trees=None):
             "tree_attitude_right": sum(bool(d.get("tree_attitude_right")) for d in dets),
             "rotation_error_deg_median": float(np.median([d["rotation_error_deg"] for d in dets])) if dets else None,
             "translation_error_mm_median": (float(np.median([d["translation_error_mm"] for d in dets]))
-                                            if dets else None)}
+                                            if dets else None),
+            **{f"targets_{o}": sum(r["outcomes"][o] for r in rows) for o in OUTCOMES}}
     return out
 
 
