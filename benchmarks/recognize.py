@@ -32,7 +32,7 @@ from scenes.library import builtin_names, load_part  # noqa: E402
 from scenes.recipe import BinSpec, PartCount, RigSpec, SceneRecipe  # noqa: E402
 
 from benchmarks.machine import machine, write_results  # noqa: E402
-from sim.score import OUTCOMES, outcomes_text  # noqa: E402
+from sim.score import outcomes_text, pool_scores  # noqa: E402
 
 TOP = 5
 
@@ -69,7 +69,7 @@ def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0, 
         for height in heights:
             per = {"targets": 0, "ar": [], "add": 0.0, "adds": 0.0, "attitude": [], "tree_attitude": [], "top": [],
                    "seconds": [], "maps_seconds": [], "detections": 0, "ambiguous": 0, "kept_tree": 0,
-                   "ppf": [], "ppf_seconds": [], "outcomes": {o: 0 for o in OUTCOMES}}
+                   "ppf": [], "ppf_seconds": [], "scores": []}
             n_scenes = (bin_scenes or {}).get(height, scenes)
             for seed in range(1, n_scenes + 1):
                 folder, scene = scene_for(work, name, height, seed, count)
@@ -87,8 +87,7 @@ def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0, 
                     per["ar"].append((n, row["AR"], row["AR_MSSD"], row["AR_MSPD"], row["AR_VSD"]))
                     per["add"] += n * row["ADD_recall"]
                     per["adds"] += n * row["ADD-S_recall"]
-                for o, c in row["outcomes"].items():
-                    per["outcomes"][o] += c
+                per["scores"].append(s)
                 dets = [d for d in s["detections"] if d.get("source_instance") is not None]
                 per["attitude"] += [d["attitude_right"] for d in dets if d["visible_fraction"] >= 0.7]
                 per["tree_attitude"] += [d["tree_attitude_right"] for d in dets if d["visible_fraction"] >= 0.7]
@@ -127,7 +126,7 @@ def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0, 
                          "ADD-S_recall": per["adds"] / per["targets"] if per["targets"] else None,
                          "attitude_right_visible_0.7": share(per["attitude"]), "attitude_count": len(per["attitude"]),
                          "tree_attitude_right_visible_0.7": share(per["tree_attitude"]),
-                         "top5_correct": share(per["top"]), "outcomes": per["outcomes"],
+                         "top5_correct": share(per["top"]), "outcomes": pool_scores(per["scores"], name)["outcomes"],
                          "detections": per["detections"],
                          "ambiguous": per["ambiguous"], "kept_tree": per["kept_tree"],
                          "seconds_mean": sum(per["seconds"]) / len(per["seconds"]),

@@ -54,7 +54,7 @@ def run_set(work, *, progress=None, trees=None):
     from scenes.library import load_part
     from scenes.recipe import BinSpec, PartCount, RigSpec, SceneRecipe
     from sim.scene_folder import load_scene, render_scene, write_scene
-    from sim.score import OUTCOMES, poses_document, score_scene
+    from sim.score import pool_scores, poses_document, score_scene
     from tree.apparent import Sensor
     from tree.compile import cached_tree
     from vision.maps import compute_maps
@@ -113,7 +113,7 @@ def run_set(work, *, progress=None, trees=None):
             "rotation_error_deg_median": float(np.median([d["rotation_error_deg"] for d in dets])) if dets else None,
             "translation_error_mm_median": (float(np.median([d["translation_error_mm"] for d in dets]))
                                             if dets else None),
-            **{f"targets_{o}": sum(r["outcomes"][o] for r in rows) for o in OUTCOMES}}
+            **{f"targets_{o}": c for o, c in pool_scores(scores, name, min_visible=0.1)["outcomes"].items()}}
     return out
 
 
