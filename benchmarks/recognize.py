@@ -69,7 +69,7 @@ def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0, 
         for height in heights:
             per = {"targets": 0, "ar": [], "add": 0.0, "adds": 0.0, "attitude": [], "tree_attitude": [], "top": [],
                    "seconds": [], "maps_seconds": [], "detections": 0, "ambiguous": 0, "kept_tree": 0,
-                   "ppf": [], "ppf_seconds": [], "scores": []}
+                   "ppf": [], "ppf_seconds": [], "scores": [], "top_checked": []}
             n_scenes = (bin_scenes or {}).get(height, scenes)
             for seed in range(1, n_scenes + 1):
                 folder, scene = scene_for(work, name, height, seed, count)
@@ -93,6 +93,8 @@ def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0, 
                 per["tree_attitude"] += [d["tree_attitude_right"] for d in dets if d["visible_fraction"] >= 0.7]
                 best = sorted(s["detections"], key=lambda d: -d["score"])[:TOP]
                 per["top"] += [bool(d.get("correct")) for d in best]
+                best = sorted(s["detections"], key=lambda d: -d.get("check_score", d["score"]))[:TOP]
+                per["top_checked"] += [bool(d.get("correct")) for d in best]  # ranked without the runner-up
                 if height in ppf_bins and seed <= ppf_scenes:
                     from benchmarks.ppf import ppf_poses
 
@@ -126,7 +128,8 @@ def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0, 
                          "ADD-S_recall": per["adds"] / per["targets"] if per["targets"] else None,
                          "attitude_right_visible_0.7": share(per["attitude"]), "attitude_count": len(per["attitude"]),
                          "tree_attitude_right_visible_0.7": share(per["tree_attitude"]),
-                         "top5_correct": share(per["top"]), "outcomes": pool_scores(per["scores"], name)["outcomes"],
+                         "top5_correct": share(per["top"]), "top5_correct_by_check": share(per["top_checked"]),
+                         "outcomes": pool_scores(per["scores"], name)["outcomes"],
                          "detections": per["detections"],
                          "ambiguous": per["ambiguous"], "kept_tree": per["kept_tree"],
                          "seconds_mean": sum(per["seconds"]) / len(per["seconds"]),
@@ -155,7 +158,8 @@ def report(res):
              f"`{res['settings']['verify']}`. AR and ADD(-S) over the instances at least 0.5 visible (pooled over the "
              "scenes); attitude right over the detections from instances at least 0.7 visible (after the "
              "verification / the tree's classification alone); top-5: the share of each scene's 5 best-scored "
-             "detections that are correct (MSSD < 0.1 diameter); targets by outcome (visible >= 0.5): a detection "
+             "detections that are correct (MSSD < 0.1 diameter), by confidence (by the verification's score "
+             "alone, without its runner-up); targets by outcome (visible >= 0.5): a detection "
              "from its region correct, only wrong ones, a region of it read and refused, under a tenth of its "
              "visible pixels in the binary map's regions, or in regions none of which was read as its own "
              "(merged with a neighbour's, too small, explained by another detection, taken for the bin); "
@@ -165,7 +169,7 @@ def report(res):
              (f" Run as {res['settings']['parallel']}." if res["settings"].get("parallel") else ""),
              "",
              "| part | bin m | scenes | targets | AR | AR MSSD | AR MSPD | AR VSD | ADD | ADD-S | attitude right (tree) | "
-             "top-5 correct | targets found / wrong pose / not read / outside regions / not tried | "
+             "top-5 correct (ranked by the verification score) | targets found / wrong pose / not read / outside regions / not tried | "
              "detections (kept the tree's answer) | recognition s mean / max | maps s | "
              "PPF baseline AR (scenes) | PPF s |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -174,7 +178,8 @@ def report(res):
             f"| {r['part']} | {r['bin_height_m']:.2f} | {r['scenes']} | {r['targets']} | {f(r['AR'])} | {f(r['AR_MSSD'])} | "
             f"{f(r['AR_MSPD'])} | {f(r['AR_VSD'])} | {f(r['ADD_recall'])} | {f(r['ADD-S_recall'])} | "
             f"{f(r['attitude_right_visible_0.7'], '.0%')} ({f(r['tree_attitude_right_visible_0.7'], '.0%')}) of "
-            f"{r['attitude_count']} | {f(r['top5_correct'], '.0%')} | {outcomes_text(r.get('outcomes'))} | "
+            f"{r['attitude_count']} | {f(r['top5_correct'], '.0%')} ({f(r.get('top5_correct_by_check'), '.0%')}) | "
+            f"{outcomes_text(r.get('outcomes'))} | "
             f"{r['detections']} ({r['kept_tree']}) | "
             f"{r['seconds_mean']:.1f} / {r['seconds_max']:.1f} | {r['maps_seconds_mean']:.1f} | "
             f"{f(r['ppf_AR'])} ({r['ppf_scenes']}) | {f(r['ppf_seconds_mean'], '.0f')} |")

@@ -42,7 +42,7 @@ def cmd_recognize(args):
     for d in rec.detections[:5]:
         t = d.T_cam_obj[:3, 3] * 1e3
         print(f"  region {d.region:3d}: S{d.attitude + 1}{' (ambiguous)' if d.ambiguous else ''} score {d.score:.2f} "
-              f"at ({t[0]:.0f}, {t[1]:.0f}, {t[2]:.0f}) mm")
+              f"(verified {d.checked:.2f}) at ({t[0]:.0f}, {t[1]:.0f}, {t[2]:.0f}) mm")
     print(f"wrote {out}")
     return EXIT_OK
 

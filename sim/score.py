@@ -145,6 +145,10 @@ def load_poses(path, scene_dir):
             raise InputError(f"{where}: detection {k} lacks part, score or T_cam_obj") from None
         if not np.isfinite(score):
             raise InputError(f"{where}: detection {k}: score {score}; expected a finite confidence")
+        check = d.get("check_score")
+        if check is not None and (isinstance(check, bool) or not isinstance(check, (int, float))
+                                  or not np.isfinite(check)):
+            raise InputError(f"{where}: detection {k}: check_score {check!r}; expected a finite verification score")
         if (T.shape != (4, 4) or not np.isfinite(T).all() or not np.allclose(T[3], [0, 0, 0, 1])
                 or not np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-6) or np.linalg.det(T[:3, :3]) <= 0):
             raise InputError(f"{where}: detection {k}: T_cam_obj is not a finite rigid 4x4 transform (a rotation, "
@@ -250,6 +254,8 @@ def score_scene(scene, doc, parts, *, trees=None, min_visible=0.1, camera=0):
         rows = []
         for e, (k, d) in enumerate(ests):
             row = {"detection": k, "part": name, "score": float(d["score"]), "region": d.get("region")}
+            if d.get("check_score") is not None:  # a verified detection's score before its runner-up
+                row["check_score"] = float(d["check_score"])
             src = _source(d, truth.instances, cam)
             j = next((j for j, g in enumerate(gts) if g.id == src), None)
             if j is None:

@@ -35,7 +35,8 @@ paper picks the top of the pile, or largest first):
    not depend on how many. With ``none``, the tree's answer is refined by an ICP on the
    region's points alone (:func:`vision.verify.refine`).
 
-Each detection carries a confidence (the verification's score; with ``none``, the share of the
+Each detection carries a confidence (the verification's score less half the best score of a
+refined answer that puts the part elsewhere, :func:`confidence`; with ``none``, the share of the
 region's points within ``INLIER_M`` of the fitted surface, halved for an ambiguous class), the
 region, its attitude (the shape group its final pose shows the camera, :func:`shown_attitude`;
 the tree's classification is kept beside it), and its trace: every node passed with its rule,
@@ -95,7 +96,8 @@ class Detection:
     T_cam_obj : (4, 4) float64
         Object frame to camera 0's frame, metres.
     score : float
-        Confidence in [0, 1].
+        Confidence in [0, 1]: :func:`confidence` of the verification's score and its runner-up
+        (without verification, the share of the region's points the pose explains).
     region : int
         The target region's label.
     attitude : int
@@ -112,6 +114,10 @@ class Detection:
     tree_attitude : int
         The attitude the tree's classification gave, before the verification (-1: same as
         ``attitude``).
+    check_score : float
+        The verification's score of the pose (the depth check times the edge support), which
+        the thresholds (``min_score``, :data:`CONSUME_SCORE`) and the merging compare (-1: same
+        as ``score``).
     """
 
     part: str
@@ -123,12 +129,18 @@ class Detection:
     trace: list
     regions: tuple = ()
     tree_attitude: int = -1
+    check_score: float = -1.0
+
+    @property
+    def checked(self):
+        """The verification's score (:attr:`check_score`, or :attr:`score` without one)."""
+        return self.score if self.check_score < 0 else self.check_score
 
     def to_dict(self, T_world_cam=None):
         d = {"part": self.part, "T_cam_obj": self.T_cam_obj.tolist(), "score": self.score, "region": self.region,
              "attitude": self.attitude, "attitude_name": f"S{self.attitude + 1}", "ambiguous": self.ambiguous,
              "tree_attitude": self.attitude if self.tree_attitude < 0 else self.tree_attitude,
-             "regions": list(self.regions), "trace": self.trace}
+             "check_score": self.checked, "regions": list(self.regions), "trace": self.trace}
         if T_world_cam is not None:
             d["T_world_obj"] = (np.asarray(T_world_cam) @ self.T_cam_obj).tolist()
         return d
@@ -161,7 +173,7 @@ class Recognition:
     Attributes
     ----------
     detections : tuple of Detection
-        Best score first, one per part found.
+        Most confident first (:attr:`Detection.score`), one per part found.
     rejections : tuple of Rejection
         Regions not read (and detections merged into a better one).
     bin_regions : tuple of int
@@ -456,8 +468,17 @@ def read_region(model, regions, label, brothers, *, workers=None, mode="sweep", 
             if b > 0 and b != label]
     ours = [b for b, p in seen if len(p) and np.isin(p, v["agreeing_pixels"]).mean() >= 0.5]
     same = model.tree.attitude_key(final) == model.tree.attitude_key(attitude)  # twins are one attitude
-    return Detection(model.part.name, T, float(v["score"]), int(label), int(final), bool(ambiguous and same),
-                     trace, (int(label),) + tuple(ours), int(attitude))
+    return Detection(model.part.name, T, confidence(v["score"], info["runner_up"]), int(label), int(final),
+                     bool(ambiguous and same), trace, (int(label),) + tuple(ours), int(attitude), float(v["score"]))
+
+
+def confidence(score, runner_up):
+    """``float``: a verified detection's confidence, the mean of its verification ``score`` and
+    that score's margin over ``runner_up`` (:func:`vision.verify.runner_up`, the best score of a
+    refined answer that puts the part elsewhere): ``score - runner_up / 2``, from ``score / 2``
+    (two readings explain the region equally) to ``score`` (no other reading). Measured in
+    DEVELOPERS: it orders detections by correctness better than the score alone."""
+    return float(score - min(runner_up, score) / 2)
 
 
 def shown_attitude(model, T_cam_obj):
@@ -489,14 +510,15 @@ def brothers_of(regions, label, candidates, diameter, *, count=BROTHERS):
 
 
 def suppress(detections, diameter, vertices, symmetries, *, reach=0.2):
-    """``(kept, merged)``: ``detections`` by descending score, each dropped when a better one
+    """``(kept, merged)``: ``detections`` by descending verification score (:attr:`Detection.checked`), each
+    dropped when a better one
     puts the part in nearly the same place (MSSD between the two poses, through the part's
     ``symmetries``, under ``reach`` of the diameter: two regions of one part, read alike);
     two parts side by side stay two."""
     from sim.metrics import mssd
 
     kept, merged = [], []
-    for d in sorted(detections, key=lambda d: (-d.score, d.region)):
+    for d in sorted(detections, key=lambda d: (-d.checked, d.region)):
         near = [k for k in kept if np.linalg.norm(k.T_cam_obj[:3, 3] - d.T_cam_obj[:3, 3]) < reach * diameter
                 and mssd(d.T_cam_obj[:3, :3], d.T_cam_obj[:3, 3], k.T_cam_obj[:3, :3], k.T_cam_obj[:3, 3], vertices,
                          symmetries) < reach * diameter]
@@ -550,12 +572,13 @@ def recognize(maps, camera, tree, part, bin_spec, *, strategy="height", limit=No
             out = read_region(model, regions, label, brothers_of(regions, label, candidates, model.span),
                               workers=pool, mode=verify_mode, min_score=min_score)
             (found if isinstance(out, Detection) else rejected).append(out)
-            if isinstance(out, Detection) and out.score >= CONSUME_SCORE:
+            if isinstance(out, Detection) and out.checked >= CONSUME_SCORE:
                 for b in out.regions[1:]:
                     consumed.setdefault(b, label)
     kept, merged = suppress(found, model.span, np.asarray(part.mesh.vertices), model.symmetries)
+    kept.sort(key=lambda d: (-d.score, d.region))
     rejected += [Rejection(d.region, f"the same part as region {better.region}'s detection, which scored higher "
-                                     f"({better.score:.2f} against {d.score:.2f})", d.trace, kind="merged")
+                                     f"({better.checked:.2f} against {d.checked:.2f})", d.trace, kind="merged")
                  for d, better in merged]
     world = {i: obstacles(d, regions, candidates, model.span) for i, d in enumerate(kept)}
     return Recognition(tuple(kept), tuple(rejected), tuple(on_bin), world, time.perf_counter() - t0)

@@ -23,6 +23,7 @@ ICP_MAX_SHIFT_M = 0.01  # the refinement is refused beyond this shift of the reg
 ICP_MAX_TURN_DEG = 12.0  # ... or this turn
 VERIFY_FITTED = 8  # the hypotheses best checked after their edge shift that are fitted coarsely
 VERIFY_REFINED = 4  # ... and the best of those fitted finely, then checked again
+DISTINCT = 0.1  # a refined candidate this far from the pose chosen (MSSD over the part's span) reads it otherwise
 VERIFY_MODES = ("none", "attitude", "all", "sweep")
 SWEEP_DEG = 15.0  # the sweep's turns about the observed normal
 VERIFY_INERTIA = 0.5  # in "all", attitudes whose nearest work region is this close in face inertia
@@ -216,7 +217,8 @@ def verify(model, workers, view, region, first, attitude, *, mode="sweep", point
     :data:`~vision.depth_check.FIT_EDGE_REACH_PX`) and checked, and so are the same hypothesis before the fits and
     after the coarse fit: the best of the three is the hypothesis's answer.
     ``points``: the region's camera-frame points, for the sweep's slides (:func:`hypotheses`).
-    ``info["tree_first_score"]``: the first stage's score of the tree's answer."""
+    ``info["tree_first_score"]``: the first stage's score of the tree's answer; ``info["runner_up"]``: the best
+    score of the refined answers that put the part elsewhere (:func:`runner_up`)."""
     hyps, attitudes = hypotheses(model, view, first, attitude, mode, points)
     region_half = workers.check.half_pixels(region)
     placed = workers.placed([T for T, _, _ in hyps], region_half)
@@ -227,13 +229,29 @@ def verify(model, workers, view, region, first, attitude, *, mode="sweep", point
     refined = [k for _, k in second[:VERIFY_REFINED]]
     best = None
     jobs = ((fitted[k][0], region, False, placed[k][0], (placed[k][0], fitted[k][0])) for k in refined)
-    for k, (T, v) in zip(refined, workers.fitted(jobs)):
+    answers = list(zip(refined, workers.fitted(jobs)))
+    for k, (T, v) in answers:
         if best is None or v["score"] > best[0]["score"]:
             best = (v, T, hyps[k][1], k, hyps[k][2])
     v, T, a, k, rule = best
+    second = runner_up(model, T, [(U, w["score"]) for _, (U, w) in answers])
     info = {"mode": mode, "hypotheses": len(hyps), "attitudes": [f"S{x + 1}" for x in attitudes],
             "tree_first_score": next(s for s, j in first_stage if j == 0), "chosen_hypothesis": k,
             "chosen_rule": rule, "chosen_attitude": f"S{a + 1}", "kept_tree": bool(k == 0), "score": v["score"],
             "depth_score": v["depth_score"], "edge_support": v["edge_support"], "agree": v["agree"],
-            "contradict": v["contradict"], "region_covered": v["region_covered"]}
+            "contradict": v["contradict"], "region_covered": v["region_covered"], "runner_up": second}
     return T, a, v, info
+
+
+def runner_up(model, T, answers):
+    """``float``: the best score of ``answers`` (``(pose, score)`` pairs) whose pose puts the part
+    elsewhere than ``T`` does (MSSD through the part's symmetries at least :data:`DISTINCT` of its
+    span, ``model.span``); 0 when none does. A region two readings explain nearly as well is an
+    ambiguous one: the confidence of its detection (:func:`vision.recognize.confidence`) is
+    lowered by it."""
+    from sim.metrics import mssd
+
+    vertices = np.asarray(model.part.mesh.vertices)
+    apart = [score for U, score in answers
+             if mssd(U[:3, :3], U[:3, 3], T[:3, :3], T[:3, 3], vertices, model.symmetries) >= DISTINCT * model.span]
+    return float(max(apart, default=0.0))

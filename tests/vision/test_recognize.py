@@ -68,6 +68,10 @@ def test_a_lone_part_seen_head_on_is_recognised_within_2_deg_and_2_mm(recognised
     assert turn < 2.0
     assert np.linalg.norm(d.T_cam_obj[:3, 3] - truth[:3, 3]) < 0.002
     assert 0.3 < d.score <= 1.0
+    # its confidence: the verification's score less half its runner-up (the best answer elsewhere)
+    ver = next(t for t in d.trace if t.get("step") == "verification")
+    assert d.checked == ver["score"] and 0.0 <= ver["runner_up"] <= d.checked
+    assert d.score == d.checked - ver["runner_up"] / 2 and d.to_dict()["check_score"] == d.checked
     # the region it came from is the part's
     ids = scene.truths[0].instances[maps.labels == d.region]
     assert np.mean(ids == 0) > 0.95
@@ -146,13 +150,13 @@ def test_the_poses_do_not_depend_on_the_number_of_workers(recognised, tree, part
 def test_a_pose_the_maps_barely_support_is_reported_as_a_region_not_read(recognised, tree, part, scene_dir):
     scene, maps, rec = recognised
     best = rec.detections[0]
-    assert best.score >= MIN_SCORE
+    assert best.checked >= MIN_SCORE  # the threshold is on the verification's score, not the confidence
     # asked for more support than the pose has: the region is reported, with the score and the trace
-    strict = recognize(maps, scene.cameras[0], tree, part, scene.recipe.bin, min_score=min(1.0, best.score + 1e-6))
+    strict = recognize(maps, scene.cameras[0], tree, part, scene.recipe.bin, min_score=min(1.0, best.checked + 1e-6))
     assert best.region not in [d.region for d in strict.detections]
     why = next(r for r in strict.rejections if r.region == best.region)
-    assert f"scored {best.score:.3f}, under the" in why.reason and "hypotheses" in why.reason
-    assert why.trace[-1].get("step") == "verification" and why.trace[-1]["score"] == best.score
+    assert f"scored {best.checked:.3f}, under the" in why.reason and "hypotheses" in why.reason
+    assert why.trace[-1].get("step") == "verification" and why.trace[-1]["score"] == best.checked
     assert why.kind == "unread"
     # ... and scored, the block is a target whose region was read and refused
     doc = poses_document(strict, scene_dir, scene, tree, maps.labels, strategy="height")
@@ -186,6 +190,11 @@ def test_bad_inputs_raise_the_documented_errors(recognised, tree, scene_dir, tmp
     bad.write_text(json.dumps({"schema": "binpick.poses/1", "scene_sha256": scene_digest(scene_dir), "detections": [],
                                "rejections": [3]}))
     with pytest.raises(InputError, match="'rejections' is not a list of refused regions"):
+        load_poses(bad, scene_dir)
+    detection = {"part": "holed_block", "score": 0.4, "check_score": "high", "T_cam_obj": np.eye(4).tolist()}
+    bad.write_text(json.dumps({"schema": "binpick.poses/1", "scene_sha256": scene_digest(scene_dir),
+                               "detections": [detection]}))
+    with pytest.raises(InputError, match="detection 0: check_score 'high'; expected a finite verification score"):
         load_poses(bad, scene_dir)
 
 

@@ -22,7 +22,8 @@ from scenes.part import surface_samples
 from scenes.transforms import axis_angle_matrix, make_transform
 from sim.rig import intrinsics
 from vision.depth_check import BATCH as BATCH_SIZE, DepthCheck, _median
-from vision.verify import _distinct_poses
+from vision.recognize import confidence
+from vision.verify import DISTINCT, _distinct_poses, runner_up
 from vision.workers import Workers
 
 W, H = 320, 240
@@ -150,6 +151,34 @@ def test_near_repeats_of_a_pose_are_left_out():
     c = make_transform(axis_angle_matrix(np.array([0.0, 1.0, 0.0]), np.radians(5.0)), [0.0, 0.0, 0.4])
     d = make_transform(np.eye(3), [0.0, 0.005, 0.4])
     assert _distinct_poses([a, b, c, d, a]) == [0, 2, 3]
+
+
+def test_the_runner_up_is_the_best_answer_that_puts_the_part_elsewhere():
+    # a 0.10 x 0.04 x 0.02 m box with a half turn about z among its symmetries; span 0.11 m
+    box = trimesh.creation.box(extents=(0.10, 0.04, 0.02))
+    z = np.array([0.0, 0.0, 1.0])
+    model = SimpleNamespace(part=SimpleNamespace(mesh=box), span=float(np.linalg.norm(box.extents)),
+                            symmetries=np.stack([np.eye(3), axis_angle_matrix(z, np.pi)]))
+    T = make_transform(np.eye(3), [0.0, 0.0, 0.5])
+    elsewhere = DISTINCT * model.span
+
+    def moved(dx, turn=0.0):
+        return make_transform(axis_angle_matrix(z, turn), [dx, 0.0, 0.5])
+
+    answers = [(T, 0.5), (moved(0.0, np.pi), 0.49), (moved(0.5 * elsewhere), 0.48), (moved(1.01 * elsewhere), 0.3),
+               (moved(0.0, np.pi / 2), 0.2)]
+    # the half turn is the same place (a symmetry), half the reach is the same reading: 0.3 is next
+    assert runner_up(model, T, answers) == 0.3
+    assert runner_up(model, T, answers[:3]) == 0.0  # nothing elsewhere
+    # a quarter turn moves the box's ends by 0.03 m and 0.05 m: elsewhere
+    assert runner_up(model, T, [answers[0], answers[-1]]) == 0.2
+
+
+def test_the_confidence_is_the_score_less_half_its_runner_up():
+    assert confidence(0.4, 0.0) == 0.4  # no other reading
+    assert confidence(0.4, 0.1) == pytest.approx(0.35)
+    assert confidence(0.4, 0.4) == pytest.approx(0.2)  # two readings explain it equally
+    assert confidence(0.4, 0.5) == pytest.approx(0.2)  # never below half the score
 
 
 def test_poses_a_symmetry_turns_into_each_other_are_repeats():
