@@ -11,8 +11,9 @@ again) with seeds 1..N; the tree of each part is compiled (cached) for the defau
 each part and bin height the report pools every scene: AR (MSSD, MSPD, VSD) over the
 instances at least 0.5 visible, ADD(-S) recall, the representative attitude right (after the
 verification, and as the tree's classification gave it) for detections from instances at
-least 0.7 visible, the share of the 5 best-scored detections per scene that are correct
-(MSSD under 0.1 of the diameter against the instance their region came from), and the
+least 0.7 visible, the share of the 5 most confident detections per scene that are correct
+(MSSD under 0.1 of the diameter against the instance their region came from; and of the 5
+best by the verification score alone, ``check_score``, without the runner-up), and the
 seconds to recognise every candidate region (maps apart), and where the targets were found or
 lost (``sim.score.OUTCOMES``: found, wrong pose, not read, outside the binary map's regions,
 not tried). Writes
@@ -168,14 +169,17 @@ def report(res):
              f"{res['settings'].get('workers', 1)} verification worker(s)." +
              (f" Run as {res['settings']['parallel']}." if res["settings"].get("parallel") else ""),
              "",
-             "| part | bin m | scenes | targets | AR | AR MSSD | AR MSPD | AR VSD | ADD | ADD-S | attitude right (tree) | "
-             "top-5 correct (ranked by the verification score) | targets found / wrong pose / not read / outside regions / not tried | "
+             "| part | bin m | scenes | targets | AR | AR MSSD | AR MSPD | AR VSD | ADD | ADD-S | "
+             "attitude right (tree) | "
+             "top-5 correct (by the verification score alone) | "
+             "targets found / wrong pose / not read / outside regions / not tried | "
              "detections (kept the tree's answer) | recognition s mean / max | maps s | "
              "PPF baseline AR (scenes) | PPF s |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
         lines.append(
-            f"| {r['part']} | {r['bin_height_m']:.2f} | {r['scenes']} | {r['targets']} | {f(r['AR'])} | {f(r['AR_MSSD'])} | "
+            f"| {r['part']} | {r['bin_height_m']:.2f} | {r['scenes']} | {r['targets']} | {f(r['AR'])} | "
+            f"{f(r['AR_MSSD'])} | "
             f"{f(r['AR_MSPD'])} | {f(r['AR_VSD'])} | {f(r['ADD_recall'])} | {f(r['ADD-S_recall'])} | "
             f"{f(r['attitude_right_visible_0.7'], '.0%')} ({f(r['tree_attitude_right_visible_0.7'], '.0%')}) of "
             f"{r['attitude_count']} | {f(r['top5_correct'], '.0%')} ({f(r.get('top5_correct_by_check'), '.0%')}) | "

@@ -214,7 +214,9 @@ def trace_text(trace):
                         f"{t['way']} among {t['candidates']} candidates")
         elif t.get("step") == "verification":
             whose = "the tree's answer" if t.get("kept_tree") else "not the tree's answer"
-            score = "" if t.get("score") is None else f", score {t['score']:.2f}"
+            score = "" if t.get("score") is None else f", verification score {t['score']:.2f}"
+            if t.get("runner_up") is not None:
+                score += f", runner-up {t['runner_up']:.2f}"
             said.append(f"the verification ({t['mode']}) tried {t['hypotheses']} hypotheses and kept "
                         f"{t['chosen_attitude']} ({whose}){score}")
         elif t.get("step") == "refinement":

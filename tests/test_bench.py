@@ -230,10 +230,10 @@ def test_a_trace_reads_as_the_rules_applied():
              {"node": "guess", "rule": "L5", "scores": {"S2": 0.22, "S8": 0.28, "S3": None}, "chose": "S8"},
              {"step": "determination", "candidates": 8, "way": "brothers+A6", "chosen": 0, "rule": "A4"},
              {"step": "verification", "mode": "sweep", "hypotheses": 206, "chosen_attitude": "S2",
-              "kept_tree": False, "score": 0.535}]
+              "kept_tree": False, "score": 0.535, "runner_up": 0.21}]
     assert trace_text(trace) == (
         "Its trace: L2 sent it below its threshold (0.0182 against 0.0262); L5's edge supports (S2 0.22, S8 0.28) "
         "chose S8 without a decisive margin; the direction and rotation came from A4 and the attitude's choice "
         "brothers+A6 among 8 candidates; the verification (sweep) tried 206 hypotheses and kept S2 (not the "
-        "tree's answer), score 0.54.")
+        "tree's answer), verification score 0.54, runner-up 0.21.")
     assert trace_text([]) == ""

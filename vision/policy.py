@@ -64,8 +64,9 @@ class VisionPolicy:
     verify_mode, workers
         As ``vision.recognize.recognize``.
     min_score : float
-        Detections scored lower are not picked (the recognizer already reports those under
-        ``vision.recognize.MIN_SCORE`` as regions not read).
+        Detections whose verification score (``Detection.checked``) is lower are not picked
+        (the recognizer already reports those under ``vision.recognize.MIN_SCORE`` as regions
+        not read).
     """
 
     name = "vision"
@@ -116,7 +117,7 @@ class VisionPolicy:
             rec = recognize(maps, cameras[0], self._trees[name], part, self._recipe.bin, limit=self.limit,
                             verify_mode=self.verify_mode, workers=self.workers)
             found += [(name, T_world_cam @ d.T_cam_obj, float(d.score), rec.obstacles.get(i, []))
-                      for i, d in enumerate(rec.detections) if d.score >= self.min_score]
+                      for i, d in enumerate(rec.detections) if d.checked >= self.min_score]
         t1 = time.perf_counter()
         room = face_room(maps)
         action, chosen, source, fallback = None, None, "blind", None

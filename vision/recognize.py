@@ -46,7 +46,7 @@ read is reported with its reason; so is one whose best verified pose the maps ba
 such detections on 12 scenes was correct).
 Regions on the bin (its floor and walls, known from the calibration) are set aside first.
 Regions that a well-verified detection explains are not tried again, and detections of one
-part from several of its regions are merged: the best scored is kept (:func:`suppress`).
+part from several of its regions are merged: the best verified is kept (:func:`suppress`).
 
 The world model for grasping (:func:`vision.world_model.obstacles`): the regions around a
 detection that its part does not explain, each as the paper's dodecagonal prism from the bin
@@ -510,11 +510,10 @@ def brothers_of(regions, label, candidates, diameter, *, count=BROTHERS):
 
 
 def suppress(detections, diameter, vertices, symmetries, *, reach=0.2):
-    """``(kept, merged)``: ``detections`` by descending verification score (:attr:`Detection.checked`), each
-    dropped when a better one
-    puts the part in nearly the same place (MSSD between the two poses, through the part's
-    ``symmetries``, under ``reach`` of the diameter: two regions of one part, read alike);
-    two parts side by side stay two."""
+    """``(kept, merged)``: ``detections`` by descending verification score
+    (:attr:`Detection.checked`), each dropped when a better one puts the part in nearly the
+    same place (MSSD between the two poses, through the part's ``symmetries``, under ``reach``
+    of the diameter: two regions of one part, read alike); two parts side by side stay two."""
     from sim.metrics import mssd
 
     kept, merged = [], []

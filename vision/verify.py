@@ -234,12 +234,12 @@ def verify(model, workers, view, region, first, attitude, *, mode="sweep", point
         if best is None or v["score"] > best[0]["score"]:
             best = (v, T, hyps[k][1], k, hyps[k][2])
     v, T, a, k, rule = best
-    second = runner_up(model, T, [(U, w["score"]) for _, (U, w) in answers])
+    runner = runner_up(model, T, [(U, w["score"]) for _, (U, w) in answers])
     info = {"mode": mode, "hypotheses": len(hyps), "attitudes": [f"S{x + 1}" for x in attitudes],
             "tree_first_score": next(s for s, j in first_stage if j == 0), "chosen_hypothesis": k,
             "chosen_rule": rule, "chosen_attitude": f"S{a + 1}", "kept_tree": bool(k == 0), "score": v["score"],
             "depth_score": v["depth_score"], "edge_support": v["edge_support"], "agree": v["agree"],
-            "contradict": v["contradict"], "region_covered": v["region_covered"], "runner_up": second}
+            "contradict": v["contradict"], "region_covered": v["region_covered"], "runner_up": runner}
     return T, a, v, info
 
 

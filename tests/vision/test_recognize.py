@@ -67,7 +67,7 @@ def test_a_lone_part_seen_head_on_is_recognised_within_2_deg_and_2_mm(recognised
     turn = min(np.degrees(rotation_angle(d.T_cam_obj[:3, :3].T @ truth[:3, :3] @ S)) for S in part.symmetry.rotations())
     assert turn < 2.0
     assert np.linalg.norm(d.T_cam_obj[:3, 3] - truth[:3, 3]) < 0.002
-    assert 0.3 < d.score <= 1.0
+    assert 0.3 < d.checked <= 1.0 and d.checked / 2 <= d.score <= d.checked
     # its confidence: the verification's score less half its runner-up (the best answer elsewhere)
     ver = next(t for t in d.trace if t.get("step") == "verification")
     assert d.checked == ver["score"] and 0.0 <= ver["runner_up"] <= d.checked
@@ -121,6 +121,7 @@ def test_the_ground_truth_scores_perfectly_and_the_estimate_nearly(recognised, s
     assert row["targets"] == 1 and row["AR_MSSD"] == 1.0 and row["AR_MSPD"] == 1.0 and row["AR_VSD"] > 0.8
     det = scores["detections"][0]
     assert det["source_instance"] == 0 and det["correct"] and det["attitude_right"]
+    assert det["score"] == rec.detections[0].score and det["check_score"] == rec.detections[0].checked
     # the detection's attitude is the one its pose shows, the truth's; another class's is wrong
     d = rec.detections[0]
     assert tree.groups_seen(d.T_cam_obj[:3, :3], d.T_cam_obj[:3, 3]) == {d.attitude}
@@ -145,6 +146,35 @@ def test_the_poses_do_not_depend_on_the_number_of_workers(recognised, tree, part
     assert len(one.detections) == len(two.detections) > 0
     for a, b in zip(one.detections, two.detections):
         assert np.array_equal(a.T_cam_obj, b.T_cam_obj) and a.score == b.score and a.region == b.region
+
+
+def test_the_poses_do_not_depend_on_the_confidence(recognised, tree, part, monkeypatch):
+    # the thresholds and the merging compare the verification's score: a confidence of half of
+    # it gives the same poses, regions and refusals
+    import vision.recognize as recognition
+
+    scene, maps, rec = recognised
+    monkeypatch.setattr(recognition, "confidence", lambda score, runner_up: score / 2)
+    halved = recognize(maps, scene.cameras[0], tree, part, scene.recipe.bin)
+    assert len(halved.detections) == len(rec.detections) > 0
+    for a, b in zip(rec.detections, halved.detections):
+        assert np.array_equal(a.T_cam_obj, b.T_cam_obj) and a.regions == b.regions and a.checked == b.checked
+        assert b.score == b.checked / 2
+    assert [(r.region, r.reason, r.kind) for r in rec.rejections] == \
+        [(r.region, r.reason, r.kind) for r in halved.rejections]
+
+
+def test_one_part_read_from_two_regions_keeps_the_better_verified():
+    from vision.recognize import Detection, suppress
+
+    box = np.array([[sx, sy, sz] for sx in (-0.05, 0.05) for sy in (-0.02, 0.02) for sz in (-0.01, 0.01)])
+    T = make_transform(np.eye(3), [0.0, 0.0, 0.5])
+    # a: the better verified, less confident (an ambiguous region); b: the more confident
+    a = Detection("p", T, 0.35, 1, 0, False, [], (1,), check_score=0.6)
+    b = Detection("p", T.copy(), 0.5, 2, 0, False, [], (2,), check_score=0.5)
+    far = Detection("p", make_transform(np.eye(3), [0.2, 0.0, 0.5]), 0.9, 3, 0, False, [], (3,), check_score=0.9)
+    kept, merged = suppress([b, a, far], 0.11, box, np.eye(3)[None])
+    assert kept == [far, a] and merged == [(b, a)]
 
 
 def test_a_pose_the_maps_barely_support_is_reported_as_a_region_not_read(recognised, tree, part, scene_dir):

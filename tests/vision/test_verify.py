@@ -170,7 +170,7 @@ def test_the_runner_up_is_the_best_answer_that_puts_the_part_elsewhere():
     # the half turn is the same place (a symmetry), half the reach is the same reading: 0.3 is next
     assert runner_up(model, T, answers) == 0.3
     assert runner_up(model, T, answers[:3]) == 0.0  # nothing elsewhere
-    # a quarter turn moves the box's ends by 0.03 m and 0.05 m: elsewhere
+    # a quarter turn moves the box's corners by up to 0.076 m: elsewhere
     assert runner_up(model, T, [answers[0], answers[-1]]) == 0.2
 
 
