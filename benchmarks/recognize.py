@@ -68,9 +68,9 @@ def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0, 
         part = load_part(name)
         tree, _ = cached_tree(part, sensor)
         for height in heights:
-            per = {"targets": 0, "ar": [], "add": 0.0, "adds": 0.0, "attitude": [], "tree_attitude": [], "top": [],
+            per = {"targets": 0, "ar": [], "add": 0.0, "adds": 0.0, "attitude": [], "tree_attitude": [],
                    "seconds": [], "maps_seconds": [], "detections": 0, "ambiguous": 0, "kept_tree": 0,
-                   "ppf": [], "ppf_seconds": [], "scores": [], "top_checked": []}
+                   "ppf": [], "ppf_seconds": [], "scores": []}
             n_scenes = (bin_scenes or {}).get(height, scenes)
             for seed in range(1, n_scenes + 1):
                 folder, scene = scene_for(work, name, height, seed, count)
@@ -92,10 +92,6 @@ def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0, 
                 dets = [d for d in s["detections"] if d.get("source_instance") is not None]
                 per["attitude"] += [d["attitude_right"] for d in dets if d["visible_fraction"] >= 0.7]
                 per["tree_attitude"] += [d["tree_attitude_right"] for d in dets if d["visible_fraction"] >= 0.7]
-                best = sorted(s["detections"], key=lambda d: -d["score"])[:TOP]
-                per["top"] += [bool(d.get("correct")) for d in best]
-                best = sorted(s["detections"], key=lambda d: -d.get("check_score", d["score"]))[:TOP]
-                per["top_checked"] += [bool(d.get("correct")) for d in best]  # ranked without the runner-up
                 if height in ppf_bins and seed <= ppf_scenes:
                     from benchmarks.ppf import ppf_poses
 
@@ -122,6 +118,8 @@ def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0, 
             def share(xs):
                 return sum(xs) / len(xs) if xs else None
 
+            pooled_scores = pool_scores(per["scores"], name, top=TOP)
+
             rows.append({"part": name, "bin_height_m": height, "scenes": n_scenes, "parts_per_scene": count,
                          "targets": per["targets"], "AR": pooled(1), "AR_MSSD": pooled(2), "AR_MSPD": pooled(3),
                          "AR_VSD": pooled(4),
@@ -129,8 +127,8 @@ def run(names, scenes, count, heights, verify, work, ppf_bins=(), ppf_scenes=0, 
                          "ADD-S_recall": per["adds"] / per["targets"] if per["targets"] else None,
                          "attitude_right_visible_0.7": share(per["attitude"]), "attitude_count": len(per["attitude"]),
                          "tree_attitude_right_visible_0.7": share(per["tree_attitude"]),
-                         "top5_correct": share(per["top"]), "top5_correct_by_check": share(per["top_checked"]),
-                         "outcomes": pool_scores(per["scores"], name)["outcomes"],
+                         **{k: pooled_scores[k] for k in (f"top{TOP}_correct", f"top{TOP}_correct_by_check",
+                                                           "outcomes")},
                          "detections": per["detections"],
                          "ambiguous": per["ambiguous"], "kept_tree": per["kept_tree"],
                          "seconds_mean": sum(per["seconds"]) / len(per["seconds"]),

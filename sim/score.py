@@ -353,9 +353,10 @@ def pool_scores(scores, name, *, min_visible=0.5, attitude_visible=0.7, top=5):
     targets; per detection from a part, the representative attitude right (after the
     verification and from the tree alone) for instances at least ``attitude_visible``
     visible, the correct ones (MSSD < 0.1 diameter), the median rotation and translation
-    errors; the share of each scene's ``top`` best-scored detections that are correct;
-    ``found``: the targets with a correct detection from their own region (each counted
-    once); ``outcomes``: the targets counted by outcome (:data:`OUTCOMES`; None where a
+    errors; the share of each scene's ``top`` best-scored detections that are correct (and
+    ``top{top}_correct_by_check``: ranked by ``check_score``, the verification's score without
+    its runner-up, where a detection has one); ``found``: the targets with a correct detection
+    from their own region (each counted once); ``outcomes``: the targets counted by outcome (:data:`OUTCOMES`; None where a
     scene's poses file could not tell). A number with nothing to count is None."""
     key = f"visible>={min_visible}"
     rows = [s["parts"][name][key] for s in scores if name in s["parts"] and key in s["parts"][name]]
@@ -370,8 +371,10 @@ def pool_scores(scores, name, *, min_visible=0.5, attitude_visible=0.7, top=5):
     dets = [d for s in scores for d in s["detections"] if d["part"] == name]
     sourced = [d for d in dets if d.get("source_instance") is not None]
     seen = [d for d in sourced if d["visible_fraction"] >= attitude_visible and "attitude_right" in d]
-    best = [bool(d.get("correct")) for s in scores
-            for d in sorted((d for d in s["detections"] if d["part"] == name), key=lambda d: -d["score"])[:top]]
+    def best(rank):
+        return [bool(d.get("correct")) for s in scores
+                for d in sorted((d for d in s["detections"] if d["part"] == name), key=rank)[:top]]
+
     found = {(k, d["source_instance"]) for k, s in enumerate(scores) for d in s["detections"]
              if d["part"] == name and d.get("correct") and d.get("visible_fraction", 0) >= min_visible}
     outcomes = {o: 0 for o in OUTCOMES}
@@ -386,7 +389,8 @@ def pool_scores(scores, name, *, min_visible=0.5, attitude_visible=0.7, top=5):
             "correct": sum(bool(d["correct"]) for d in sourced),
             "attitude_count": len(seen), "attitude_right": share([d["attitude_right"] for d in seen]),
             "tree_attitude_right": share([d["tree_attitude_right"] for d in seen]),
-            f"top{top}_correct": share(best),
+            f"top{top}_correct": share(best(lambda d: -d["score"])),
+            f"top{top}_correct_by_check": share(best(lambda d: -d.get("check_score", d["score"]))),
             "rotation_error_deg_median": (float(np.median([d["rotation_error_deg"] for d in sourced]))
                                           if sourced else None),
             "translation_error_mm_median": (float(np.median([d["translation_error_mm"] for d in sourced]))

@@ -362,6 +362,19 @@ def test_the_recognition_picture_outlines_each_detection_in_its_colour():
     assert red[25:55, 40:75].any() and not red[:, :35].any()
 
 
+def test_the_top_5_is_ranked_by_the_confidence_and_by_the_verification_score():
+    # six detections: the two wrong ones are the best verified, and the least confident
+    dets = [{"part": "p", "score": sc, "check_score": ch, "correct": ok}
+            for sc, ch, ok in ((0.5, 0.5, True), (0.45, 0.5, True), (0.4, 0.45, True), (0.35, 0.4, True),
+                               (0.2, 0.9, False), (0.1, 0.8, False))]
+    pooled = pool_scores([{"parts": {}, "detections": dets}], "p")
+    assert pooled["top5_correct"] == 0.8 and pooled["top5_correct_by_check"] == 0.6
+    # a poses file without check_score ranks by its score both ways
+    old = [{k: v for k, v in d.items() if k != "check_score"} for d in dets]
+    pooled = pool_scores([{"parts": {}, "detections": old}], "p")
+    assert pooled["top5_correct"] == pooled["top5_correct_by_check"] == 0.8
+
+
 def test_placed_instances_must_be_numbered_in_order(part):
     recipe = SceneRecipe.from_dict(TRAY)
     with pytest.raises(InputError, match="expected 0, 1, ... in order"):
