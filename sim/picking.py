@@ -17,8 +17,11 @@ it (the suction cup, feeling for a surface).
   :attr:`Gripper.slip_distance` (the load beat the vacuum) it is let go: ``slipped``.
 - **Parallel jaw**: the gripper, opened to the action's width, is placed where the sweep
   stopped; its fingers close on prismatic joints, force-controlled
-  (:attr:`Gripper.grip_force`), and hold by friction. Fingers closed on nothing:
-  ``nothing_there``.
+  (:attr:`Gripper.grip_force`), and hold by friction. The two fingers are geared to each
+  other, as a parallel gripper's linkage keeps them: they close symmetrically about the
+  grasp centre, and a load along the closing axis is borne by the mechanism, not by the
+  motors (without it the pair and its part slid along the axis as one, out past the palm,
+  under gravity on a tilted approach). Fingers closed on nothing: ``nothing_there``.
 
 Then the tool lifts straight up by :attr:`Gripper.lift_height` and holds for
 :attr:`Gripper.hold_time`. Success: the held part rose at least :attr:`Gripper.success_lift`
@@ -43,6 +46,7 @@ from sim.still import StillPile
 
 REASONS = ("picked", "collision", "nothing_there", "no_seal", "slipped", "lifted_two")
 TOOL_FORCE = 500.0  # N: the arm's hold on the tool
+LINKAGE_FORCE = 500.0  # N: the jaw linkage's hold of one finger's travel to the other's
 SUCTION_DWELL = 0.1  # s the cup rests on the part before the lift
 
 
@@ -232,6 +236,11 @@ def _jaw_grasp(physics, bodies, pick, gripper, travel, hits, still):
     tool = _tool(physics, body, R, base)
     for link in (-1, 0, 1):
         p.changeDynamics(body, link, lateralFriction=gripper.finger_friction, physicsClientId=cid)
+    # the linkage: finger 1 travels as finger 0 does (a gear ratio of -1 in Bullet's sign)
+    gear = p.createConstraint(body, 0, body, 1, p.JOINT_GEAR, [1, 0, 0], [0, 0, 0], [0, 0, 0], physicsClientId=cid)
+    p.changeConstraint(gear, gearRatio=-1, maxForce=LINKAGE_FORCE, physicsClientId=cid)
+    for j in (0, 1):  # a finger travels from open to the grasp centre, where the two meet
+        p.changeDynamics(body, j, jointLowerLimit=-0.001, jointUpperLimit=w, physicsClientId=cid)
     still.add_mover(body)
     still.start()  # the jaws always count as moving: the parts near the fingers keep their mass
     for j in (0, 1):

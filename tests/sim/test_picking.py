@@ -133,6 +133,20 @@ def test_jaws_across_the_block_pick_it(block):
     assert len(after) == 0
 
 
+def test_jaws_on_a_tilted_approach_hold_the_block_centred(block):
+    # the approach tilted 15 deg about world x: the closing axis, across the block's 40 mm width,
+    # climbs 15 deg too, so gravity pulls the fingers and the block along it. The linkage bears
+    # that; without it the pair and the block slid down the axis as one and the block fell short.
+    a = math.radians(15.0)
+    approach = np.array([0.0, math.sin(a), -math.cos(a)])
+    T = _flat(block)
+    pick = Pick("parallel_jaw", _design(block, T, (-25, 0, 18)), approach, yaw=math.pi / 2, width=0.052)
+    assert abs(pick.closing_axis()[2]) == pytest.approx(math.sin(a))
+    outcome, _, after = _pick(block, [Instance(0, "holed_block", T)], pick)
+    assert (outcome.success, outcome.reason, outcome.target) == (True, "picked", 0)
+    assert outcome.rise >= DEFAULT_GRIPPER.lift_height - 0.005  # held where the fingers closed on it
+
+
 def test_jaws_closing_on_nothing(block):
     pick = Pick("parallel_jaw", np.array([0.1, 0.06, 0.015]), DOWN, yaw=0.0, width=0.05)
     outcome, _, _ = _pick(block, [Instance(0, "holed_block", _flat(block))], pick)
