@@ -246,7 +246,11 @@ def _jaw_grasp(physics, bodies, pick, gripper, travel, hits, still):
     for j in (0, 1):
         p.setJointMotorControl2(body, j, p.VELOCITY_CONTROL, targetVelocity=0.2, force=gripper.grip_force,
                                 physicsClientId=cid)
-    still.step(_steps(physics, gripper.close_time))
+    at_rest = _steps(physics, physics.settings.settle_hold_time)
+    for k in range(_steps(physics, gripper.close_time)):  # closed once the world is at rest (as a hold, _lift)
+        still.step()
+        if min(still.calm, k + 1) >= at_rest:
+            break
     gap = pick.width - sum(p.getJointState(body, j, physicsClientId=cid)[0] for j in (0, 1))
     touching = [set(c[2] for c in p.getContactPoints(bodyA=body, linkIndexA=j, physicsClientId=cid)) for j in (0, 1)]
     between = [i for i, b in enumerate(bodies) if b in touching[0] and b in touching[1]]

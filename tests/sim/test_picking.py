@@ -82,36 +82,51 @@ def test_a_tool_coming_in_through_the_wall_collides(block):
     assert (outcome.success, outcome.reason) == (False, "collision")
 
 
-def test_a_hold_at_rest_ends_early_with_the_outcome_of_the_whole_hold(block, monkeypatch):
+@pytest.mark.parametrize("kind", ["suction", "parallel_jaw"])
+def test_a_hold_at_rest_ends_early_with_the_outcome_of_the_whole_hold(block, monkeypatch, kind):
     """Held at rest, the world stays at rest: the hold ends once the settle hold time has passed
-    at rest (far fewer steps), with the rise and cycle time of the whole second's hold."""
+    at rest (far fewer steps), with the rise and cycle time of the whole second's hold; so does
+    the jaws' close (0.3 s, 72 steps) once the fingers have stalled on the part."""
     import sim.physics
+    import sim.picking
     import sim.still
 
     T = _flat(block)
-    pick = Pick("suction", _design(block, T, (17.5, 0, 12)), DOWN)
-    counted = sim.physics.Physics.step
+    if kind == "suction":
+        pick = Pick("suction", _design(block, T, (17.5, 0, 12)), DOWN)
+    else:
+        pick = Pick("parallel_jaw", _design(block, T, (-25, 0, 12)), DOWN, yaw=math.pi / 2, width=0.052)
+    counted, lift = sim.physics.Physics.step, sim.picking._lift
 
     def runs(calm):
-        steps = [0]
+        steps = {"all": 0, "before the lift": 0}
 
         def step(self, n=1):
-            steps[0] += n
+            steps["all"] += n
             counted(self, n)
+
+        def lifted(*args, **kwargs):
+            steps["before the lift"] = steps["all"]
+            return lift(*args, **kwargs)
 
         with monkeypatch.context() as m:
             m.setattr(sim.physics.Physics, "step", step)
+            m.setattr(sim.picking, "_lift", lifted)
             if not calm:
                 m.setattr(sim.still.StillPile, "calm", property(lambda self: 0))
             outcome, _, _ = _pick(block, [Instance(0, "holed_block", T)], pick)
-        return outcome, steps[0]
+        return outcome, steps
 
     (early, n_early), (whole, n_whole) = runs(True), runs(False)
     assert early.success and whole.success
     assert early.cycle_time == whole.cycle_time
-    assert early.rise == pytest.approx(whole.rise, abs=1e-4)
+    creep = 1e-3 if kind == "parallel_jaw" else 1e-4  # a part in the fingers creeps (0.3 mm over the hold)
+    assert early.rise == pytest.approx(whole.rise, abs=creep)
     hold = int(round(DEFAULT_GRIPPER.hold_time * 240))
-    assert n_whole - n_early > hold * 0.7  # the hold of 240 steps ended within 0.3 s
+    held_early, held_whole = (n["all"] - n["before the lift"] for n in (n_early, n_whole))
+    assert held_whole - held_early > hold * 0.7  # the hold of 240 steps ended within 0.3 s
+    if kind == "parallel_jaw":  # the close of 72 steps ended at least 20 early
+        assert n_whole["before the lift"] - n_early["before the lift"] >= 20
 
 
 def test_a_weak_vacuum_lets_the_block_slip(block):
