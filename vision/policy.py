@@ -29,6 +29,7 @@ It reads only the observation and what a user's cell knows: the CAD parts, the b
 rig the trees were compiled for, and the action coding.
 """
 
+import math
 import time
 
 import numpy as np
@@ -272,9 +273,12 @@ def region_picks(maps, camera, kind, bin_spec, *, avoid=(), part_height=0.02, gr
 
     A region's pick is at its pixel of most room (:func:`face_room`: the middle of the largest
     patch of face the sensor saw whole), where that room, in metres at the depth there, is at
-    least the cup's radius (suction) or half a finger's width (jaws, opened wide across the
-    region); along the needle map's mean normal over that patch, tilted no further than the
-    actions allow. Regions are ordered by that point's height (the paper's height strategy).
+    least the cup's radius (suction; the jaws need none); along the needle map's mean normal
+    over that patch, tilted no further than the actions allow. The jaws close
+    across the region (:func:`_across`): along its narrowest direction square to the approach,
+    opened to its extent there and the clearance each side, half of ``part_height`` below that
+    point; a region wider than the jaws open is passed over. Regions are ordered by that
+    point's height (the paper's height strategy).
     Regions whose point is within ``scenes.grasps.AVOID_RADIUS`` of a point in ``avoid`` are
     passed over.
 
@@ -282,7 +286,7 @@ def region_picks(maps, camera, kind, bin_spec, *, avoid=(), part_height=0.02, gr
     -------
     list of scenes.grasps.Pick
     """
-    from scenes.grasps import AVOID_RADIUS, JAW_MAX_OPENING, Pick, approach_towards
+    from scenes.grasps import AVOID_RADIUS, Pick, approach_towards
     from vision.recognize import SceneRegions, bin_regions
 
     regions = SceneRegions(maps, camera)
@@ -290,7 +294,7 @@ def region_picks(maps, camera, kind, bin_spec, *, avoid=(), part_height=0.02, gr
     room = face_room(maps) if room is None else room
     width = np.shape(maps.labels)[1]
     T, K = camera.T_world_cam, camera.K
-    need = gripper.cup_radius if kind == "suction" else gripper.finger_width / 2
+    need = gripper.cup_radius if kind == "suction" else 0.0  # the jaws hold the region from its sides
     lx, ly, _ = bin_spec.inner_size
     found = []
     for r in maps.regions:
@@ -312,6 +316,35 @@ def region_picks(maps, camera, kind, bin_spec, *, avoid=(), part_height=0.02, gr
         if np.linalg.norm(normal) < 1e-9:
             continue
         approach = approach_towards(-normal[None] / np.linalg.norm(normal))[0]
-        found.append((float(point[2]), Pick(kind, point, approach, 0.0, JAW_MAX_OPENING if kind != "suction" else 0.0)))
+        pick = Pick(kind, point, approach) if kind == "suction" else _across(
+            T[:3, :3] @ regions.points(r.label).T + T[:3, 3:4], point, approach, part_height)
+        if pick is not None:
+            found.append((float(point[2]), pick))
     found.sort(key=lambda item: -item[0])
     return [pick for _, pick in found]
+
+
+def _across(points, point, approach, part_height):
+    """``scenes.grasps.Pick`` of the jaws across a region (world ``points``, (3, N)) seen about
+    ``point``, closing square to ``approach`` along the region's narrowest direction (its
+    points' minor principal axis in that plane), opened to the region's extent along it (2nd to
+    98th percentile) and ``scenes.grasps.JAW_CLEARANCE`` each side, centred on that extent, and
+    half of ``part_height`` below ``point`` along the approach; None when that opening is wider
+    than the jaws open (or the region has too few points)."""
+    from scenes.grasps import JAW_CLEARANCE, JAW_MAX_OPENING, Pick, reference_axis
+
+    q = np.asarray(points, dtype=np.float64).T - point
+    if len(q) < 10:
+        return None
+    x = reference_axis(approach)
+    y = np.cross(approach, x)
+    ab = np.stack([q @ x, q @ y], axis=1)
+    _, vecs = np.linalg.eigh(np.cov(ab.T))
+    yaw = math.atan2(vecs[1, 0], vecs[0, 0])  # the minor axis
+    closing = math.cos(yaw) * x + math.sin(yaw) * y
+    lo, hi = np.percentile(q @ closing, [2, 98])
+    width = float(hi - lo) + 2 * JAW_CLEARANCE
+    if width > JAW_MAX_OPENING:
+        return None
+    centre = point + closing * float(hi + lo) / 2 + np.asarray(approach) * part_height / 2
+    return Pick("parallel_jaw", centre, np.asarray(approach), yaw, width)
