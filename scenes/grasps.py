@@ -53,7 +53,8 @@ class Gripper:
         Newtons per finger.
     finger_friction : float
     close_time : float
-        Seconds the fingers close for before the lift.
+        Seconds the fingers close for before the lift (the simulation stops sooner once the
+        world is at rest, and counts the whole: ``sim.picking``).
     start_distance, approach_speed, lift_height, lift_speed, hold_time : float
         Metres, m/s, metres, m/s, seconds.
     overshoot : float

@@ -18,10 +18,16 @@ it (the suction cup, feeling for a surface).
 - **Parallel jaw**: the gripper, opened to the action's width, is placed where the sweep
   stopped; its fingers close on prismatic joints, force-controlled
   (:attr:`Gripper.grip_force`), and hold by friction. The two fingers are geared to each
-  other, as a parallel gripper's linkage keeps them: they close symmetrically about the
-  grasp centre, and a load along the closing axis is borne by the mechanism, not by the
-  motors (without it the pair and its part slid along the axis as one, out past the palm,
-  under gravity on a tilted approach). Fingers closed on nothing: ``nothing_there``.
+  other, as a parallel gripper's linkage keeps them: they travel at one rate, so they close
+  symmetrically about the grasp centre, and a load along the closing axis is borne by the
+  mechanism, not by the motors (without it the pair and its part slid along the axis as one,
+  out past the palm, under gravity on a tilted approach). Bullet's gear ties the rates, not
+  the positions, which drift apart by 0.4-1.8 mm over a close (a linkage's play); each finger
+  stops where the two meet (a soft limit: up to 0.4 mm past). The close ends once the whole
+  world has been at rest for the settle hold time, counted as the whole
+  :attr:`Gripper.close_time`, as a hold does (:func:`_lift`): the creep under the settle speeds
+  that the rest of the close would integrate is not simulated. Fingers closed on nothing:
+  ``nothing_there``.
 
 Then the tool lifts straight up by :attr:`Gripper.lift_height` and holds for
 :attr:`Gripper.hold_time`. Success: the held part rose at least :attr:`Gripper.success_lift`
@@ -212,7 +218,8 @@ def _suction_grasp(physics, bodies, pick, gripper, travel, hits, still):
 
 def _jaw_grasp(physics, bodies, pick, gripper, travel, hits, still):
     """``(failure or None, _Tool, _Held or None)``: the gripper placed where the sweep stopped,
-    its fingers closed; ``still`` (sim.still.StillPile) holds the pile still from then on."""
+    its fingers closed until the world is at rest or :attr:`Gripper.close_time` has passed;
+    ``still`` (sim.still.StillPile) holds the pile still from then on."""
     p, cid = physics.engine, physics.client_id
     R = pick.tool_frame()
     d = np.asarray(pick.approach)
@@ -236,7 +243,8 @@ def _jaw_grasp(physics, bodies, pick, gripper, travel, hits, still):
     tool = _tool(physics, body, R, base)
     for link in (-1, 0, 1):
         p.changeDynamics(body, link, lateralFriction=gripper.finger_friction, physicsClientId=cid)
-    # the linkage: finger 1 travels as finger 0 does (a gear ratio of -1 in Bullet's sign)
+    # the linkage: finger 1 travels at finger 0's rate (a gear ratio of -1 in Bullet's sign: its row is
+    # velocity A + ratio x velocity B = 0, with no position term)
     gear = p.createConstraint(body, 0, body, 1, p.JOINT_GEAR, [1, 0, 0], [0, 0, 0], [0, 0, 0], physicsClientId=cid)
     p.changeConstraint(gear, gearRatio=-1, maxForce=LINKAGE_FORCE, physicsClientId=cid)
     for j in (0, 1):  # a finger travels from open to the grasp centre, where the two meet

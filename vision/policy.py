@@ -13,7 +13,8 @@ The action is the first of, in this order (``last["source"]`` says which):
    sees the contact point inside one face with room for the cup, at the planned depth, with
    the needles there along the face's normal; a jaw grasp needs no more than the world model);
 2. ``maps``: a pick from the maps alone (:func:`region_picks`: the middle of the largest whole
-   patch of face of the highest region that is not the bin, along its needles);
+   patch of face of the highest region that is not the bin, along its needles; the jaws close
+   across that region);
 3. ``model, unconfirmed``: the first free grasp the maps do not bear out;
 4. ``blind``: straight down on the bin's centre. The benchmark runner
    (``binpick.picking.run_policy``) ends the bin there instead (``gives_up``), as it does for
@@ -269,7 +270,8 @@ def region_pick(maps, camera, coding, bin_spec, *, avoid=(), part_height=0.02, g
 
 def region_picks(maps, camera, kind, bin_spec, *, avoid=(), part_height=0.02, gripper=DEFAULT_GRIPPER, room=None):
     """Picks from the maps alone, highest first: one per region that is not the bin's
-    (``vision.recognize.bin_regions``) and has room for the tool.
+    (``vision.recognize.bin_regions``) and has room for the cup, or is narrow enough for the
+    jaws to open across.
 
     A region's pick is at its pixel of most room (:func:`face_room`: the middle of the largest
     patch of face the sensor saw whole), where that room, in metres at the depth there, is at
@@ -279,7 +281,8 @@ def region_picks(maps, camera, kind, bin_spec, *, avoid=(), part_height=0.02, gr
     opened to its extent there and the clearance each side, half of ``part_height`` below that
     point; a region wider than the jaws open is passed over. Regions are ordered by that
     point's height (the paper's height strategy).
-    Regions whose point is within ``scenes.grasps.AVOID_RADIUS`` of a point in ``avoid`` are
+    Picks whose point (the jaws': the grasp centre) is within ``scenes.grasps.AVOID_RADIUS`` of
+    a point in ``avoid`` (the points of failed actions, ``sim.policies.FailureMemory``) are
     passed over.
 
     Returns
@@ -309,31 +312,37 @@ def region_picks(maps, camera, kind, bin_spec, *, avoid=(), part_height=0.02, gr
         point = T[:3, :3] @ (z * np.linalg.solve(K, [u, v, 1.0])) + T[:3, 3]
         if abs(point[0]) >= lx / 2 or abs(point[1]) >= ly / 2:
             continue
-        if any(np.linalg.norm(point - np.asarray(q)) <= AVOID_RADIUS for q in avoid):
-            continue
         normal = _needle_normal(maps, camera, vv, uu)
         normal = T[:3, :3] @ np.asarray(r.mean_normal) if normal is None else normal
         if np.linalg.norm(normal) < 1e-9:
             continue
         approach = approach_towards(-normal[None] / np.linalg.norm(normal))[0]
         pick = Pick(kind, point, approach) if kind == "suction" else _across(
-            T[:3, :3] @ regions.points(r.label).T + T[:3, 3:4], point, approach, part_height)
-        if pick is not None:
-            found.append((float(point[2]), pick))
+            regions.points(r.label) @ T[:3, :3].T + T[:3, 3], point, approach, part_height)
+        # a failed pick is remembered by its action's point (the jaws': the grasp centre, not the surface's)
+        if pick is None or any(np.linalg.norm(pick.point - np.asarray(q)) <= AVOID_RADIUS for q in avoid):
+            continue
+        found.append((float(point[2]), pick))
     found.sort(key=lambda item: -item[0])
     return [pick for _, pick in found]
 
 
 def _across(points, point, approach, part_height):
-    """``scenes.grasps.Pick`` of the jaws across a region (world ``points``, (3, N)) seen about
-    ``point``, closing square to ``approach`` along the region's narrowest direction (its
-    points' minor principal axis in that plane), opened to the region's extent along it (2nd to
-    98th percentile) and ``scenes.grasps.JAW_CLEARANCE`` each side, centred on that extent, and
-    half of ``part_height`` below ``point`` along the approach; None when that opening is wider
-    than the jaws open (or the region has too few points)."""
+    """``scenes.grasps.Pick`` of the jaws across a region (world ``points``, (N, 3)) whose pick
+    point is ``point`` (:func:`region_picks`' pixel of most room), closing square to ``approach``
+    along the region's narrowest direction (its points' minor principal axis in that plane),
+    opened to the region's extent along it (2nd to 98th percentile) and
+    ``scenes.grasps.JAW_CLEARANCE`` each side, centred on that extent, and half of
+    ``part_height`` past ``point`` along the approach; None when that opening is wider than
+    the jaws open (or the region has too few points).
+
+    A heuristic of what the maps show: the extent is the region's, so a region that is part of
+    a face (a tube's lit strip, a disc above a wider flange) gives an opening narrower than the
+    part, which the fingers' sweep then meets; and a region about as wide one way as the other
+    has its minor axis set by noise (a square top may be held across its diagonal)."""
     from scenes.grasps import JAW_CLEARANCE, JAW_MAX_OPENING, Pick, reference_axis
 
-    q = np.asarray(points, dtype=np.float64).T - point
+    q = np.asarray(points, dtype=np.float64) - point
     if len(q) < 10:
         return None
     x = reference_axis(approach)

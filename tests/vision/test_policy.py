@@ -109,15 +109,22 @@ def test_a_jaw_pick_from_the_maps_alone_closes_across_the_lone_pipe():
     """vision.policy.region_picks with the jaws: the highest region of a lone t_pipe lying in
     the tray is a strip of its tube; the jaws close across the tube (square to its axis, design
     x), opened to less than they can and more than the tube's 30 mm, half the pipe's smallest
-    extent (15 mm) below the strip's top; the pick succeeds."""
-    from scenes.grasps import JAW_MAX_OPENING
+    extent (15 mm) below the strip's top; after it fails, it is passed over; the pick succeeds."""
+    recipe = SceneRecipe.from_dict({**TRAY, "parts": [{"part": "t_pipe", "count": 1}]})
+    env = gym.make("binpick/BinPickJaw-v0", recipe=recipe, quality=QUALITY)
+    try:
+        _jaw_pick_across_the_pipe(env)
+    finally:
+        env.close()
+
+
+def _jaw_pick_across_the_pipe(env):
+    from scenes.grasps import AVOID_RADIUS, JAW_MAX_OPENING
     from scenes.transforms import invert_transform
     from sim.task import observation_from_images
     from vision.maps import compute_maps
     from vision.policy import region_pick, region_picks
 
-    recipe = SceneRecipe.from_dict({**TRAY, "parts": [{"part": "t_pipe", "count": 1}]})
-    env = gym.make("binpick/BinPickJaw-v0", recipe=recipe, quality=QUALITY)
     u = env.unwrapped
     part = u.parts["t_pipe"]
     R = axis_angle_matrix(np.array([0.0, 0.0, 1.0]), 0.4)
@@ -134,6 +141,9 @@ def test_a_jaw_pick_from_the_maps_alone_closes_across_the_lone_pipe():
     x, y, z = (design[:3, :3] @ picks[0].point + design[:3, 3]) * 1000
     assert abs(y) < 8 and abs(z) < 8  # on the tube's axis (design y 0, z 0 with its 15 mm radius)
     action = region_pick(maps, cameras[0], u.coding, u.recipe.bin, part_height=height)
+    # a failed pick is remembered by its action's point (sim.policies.FailureMemory): passed over after it
+    failed = u.coding.decode(action).point
+    again = region_picks(maps, cameras[0], "parallel_jaw", u.recipe.bin, part_height=height, avoid=[failed])
+    assert all(np.linalg.norm(p.point - failed) > AVOID_RADIUS for p in again)
     obs, reward, terminated, truncated, info = env.step(action)
     assert (reward, info["reason"], info["picked"]) == (1.0, "picked", 0)
-    env.close()
