@@ -67,17 +67,10 @@ def test_a_pick_from_the_maps_alone_lands_on_the_lone_block_not_the_bin(env):
     vision.policy.confirmed on grasps of the true pose, moved or tilted, and on the floor."""
     from scenes.grasps import DEFAULT_GRIPPER
     from scenes.transforms import invert_transform
-    from sim.task import observation_from_images
-    from vision.maps import compute_maps
     from vision.policy import region_pick, region_picks
 
     u = env.unwrapped
-    part = u.parts["holed_block"]
-    R = axis_angle_matrix(np.array([0.0, 0.0, 1.0]), 0.4)
-    T = make_transform(R, [0.01, -0.005, -(np.asarray(part.mesh.vertices) @ R.T)[:, 2].min()])
-    obs, info = env.reset(seed=0, options={"poses": T[None]})
-    cameras, lights = observation_from_images(obs, u.recipe)
-    maps = compute_maps(obs["images"], cameras, lights, u.recipe.bin)
+    part, T, cameras, maps = _seen_alone(env, "holed_block")
     picks = region_picks(maps, cameras[0], "suction", u.recipe.bin, part_height=float(np.min(part.mesh.extents)))
     assert picks
     design = part.T_source_obj @ invert_transform(T)
@@ -121,17 +114,10 @@ def test_a_jaw_pick_from_the_maps_alone_closes_across_the_lone_pipe():
 def _jaw_pick_across_the_pipe(env):
     from scenes.grasps import AVOID_RADIUS, JAW_MAX_OPENING
     from scenes.transforms import invert_transform
-    from sim.task import observation_from_images
-    from vision.maps import compute_maps
     from vision.policy import region_pick, region_picks
 
     u = env.unwrapped
-    part = u.parts["t_pipe"]
-    R = axis_angle_matrix(np.array([0.0, 0.0, 1.0]), 0.4)
-    T = make_transform(R, [0.01, -0.005, -(np.asarray(part.mesh.vertices) @ R.T)[:, 2].min()])
-    obs, info = env.reset(seed=0, options={"poses": T[None]})
-    cameras, lights = observation_from_images(obs, u.recipe)
-    maps = compute_maps(obs["images"], cameras, lights, u.recipe.bin)
+    part, T, cameras, maps = _seen_alone(env, "t_pipe")
     height = float(np.min(part.mesh.extents))
     picks = region_picks(maps, cameras[0], "parallel_jaw", u.recipe.bin, part_height=height)
     assert picks
@@ -147,3 +133,18 @@ def _jaw_pick_across_the_pipe(env):
     assert all(np.linalg.norm(p.point - failed) > AVOID_RADIUS for p in again)
     obs, reward, terminated, truncated, info = env.step(action)
     assert (reward, info["reason"], info["picked"]) == (1.0, "picked", 0)
+
+
+def _seen_alone(env, name):
+    """``(part, T_world_obj, cameras, maps)``: a lone ``name`` lying on the tray's floor, turned
+    0.4 rad about z, as the env's sensor sees it after ``reset``."""
+    from sim.task import observation_from_images
+    from vision.maps import compute_maps
+
+    u = env.unwrapped
+    part = u.parts[name]
+    R = axis_angle_matrix(np.array([0.0, 0.0, 1.0]), 0.4)
+    T = make_transform(R, [0.01, -0.005, -(np.asarray(part.mesh.vertices) @ R.T)[:, 2].min()])
+    obs, info = env.reset(seed=0, options={"poses": T[None]})
+    cameras, lights = observation_from_images(obs, u.recipe)
+    return part, T, cameras, compute_maps(obs["images"], cameras, lights, u.recipe.bin)
