@@ -14,7 +14,7 @@ The action is the first of, in this order (``last["source"]`` says which):
    the needles there along the face's normal; a jaw grasp needs no more than the world model);
 2. ``maps``: a pick from the maps alone (:func:`region_picks`: the middle of the largest whole
    patch of face of the highest region that is not the bin, along its needles; the jaws close
-   across that region);
+   across that region, as deep as the maps see room for the fingers, :func:`seen_free`);
 3. ``model, unconfirmed``: the first free grasp the maps do not bear out;
 4. ``blind``: straight down on the bin's centre. The benchmark runner
    (``binpick.picking.run_policy``) ends the bin there instead (``gives_up``), as it does for
@@ -47,6 +47,8 @@ POSE_MARGIN = PLAN_GROW  # m: the recognised pose may be this far off (scenes.gr
 CONFIRM_DEG = 15.0  # the needles over a planned cup within this of its face's normal
 CONFIRM_DEPTH = 0.005  # m: and the depth there within this of the planned contact
 ROOM_SLACK_PX = 2.0  # a cup planned to the edge of its face: the edge map's width and rounding
+SEEN_TOLERANCE = 0.003  # m: a finger this far behind the surface camera 0 sees there meets it (stereo's bias: 1-3 mm)
+RAISE_STEP = 0.0025  # m: a jaw pick from the maps is raised by this until its fingers reach only free space
 
 
 class VisionPolicy:
@@ -278,9 +280,11 @@ def region_picks(maps, camera, kind, bin_spec, *, avoid=(), part_height=0.02, gr
     least the cup's radius (suction; the jaws need none); along the needle map's mean normal
     over that patch, tilted no further than the actions allow. The jaws close
     across the region (:func:`_across`): along its narrowest direction square to the approach,
-    opened to its extent there and the clearance each side, half of ``part_height`` below that
-    point; a region wider than the jaws open is passed over. Regions are ordered by that
-    point's height (the paper's height strategy).
+    opened to its extent there (at least ``part_height``) and the clearance each side, half of
+    ``part_height`` below that point, raised (by at most :data:`RAISE_STEP` at a time) up to that point until the
+    fingers and the palm reach only space the maps see free (:func:`seen_free`); a region wider
+    than the jaws open, or whose fingers meet something seen even at its surface, is passed
+    over. Regions are ordered by that point's height (the paper's height strategy).
     Picks whose point (the jaws': the grasp centre) is within ``scenes.grasps.AVOID_RADIUS`` of
     a point in ``avoid`` (the points of failed actions, ``sim.policies.FailureMemory``) are
     passed over.
@@ -299,6 +303,7 @@ def region_picks(maps, camera, kind, bin_spec, *, avoid=(), part_height=0.02, gr
     T, K = camera.T_world_cam, camera.K
     need = gripper.cup_radius if kind == "suction" else 0.0  # the jaws hold the region from its sides
     lx, ly, _ = bin_spec.inner_size
+    walls = MeshRays(bin_walls(bin_spec.inner_size, bin_spec.wall_thickness)) if kind != "suction" else None
     found = []
     for r in maps.regions:
         if r.label in on_bin:
@@ -317,8 +322,11 @@ def region_picks(maps, camera, kind, bin_spec, *, avoid=(), part_height=0.02, gr
         if np.linalg.norm(normal) < 1e-9:
             continue
         approach = approach_towards(-normal[None] / np.linalg.norm(normal))[0]
-        pick = Pick(kind, point, approach) if kind == "suction" else _across(
-            regions.points(r.label) @ T[:3, :3].T + T[:3, 3], point, approach, part_height)
+        if kind == "suction":
+            pick = Pick(kind, point, approach)
+        else:
+            pick = _across(regions.points(r.label) @ T[:3, :3].T + T[:3, 3], point, approach, part_height)
+            pick = None if pick is None else _reaching(pick, point, maps, camera, bin_spec, gripper, walls)
         # a failed pick is remembered by its action's point (the jaws': the grasp centre, not the surface's)
         if pick is None or any(np.linalg.norm(pick.point - np.asarray(q)) <= AVOID_RADIUS for q in avoid):
             continue
@@ -331,15 +339,17 @@ def _across(points, point, approach, part_height):
     """``scenes.grasps.Pick`` of the jaws across a region (world ``points``, (N, 3)) whose pick
     point is ``point`` (:func:`region_picks`' pixel of most room), closing square to ``approach``
     along the region's narrowest direction (its points' minor principal axis in that plane),
-    opened to the region's extent along it (2nd to 98th percentile) and
+    opened to the region's extent along it (2nd to 98th percentile; at least ``part_height``,
+    the parts' smallest extent: a region narrower is part of a face, a tube's lit strip) and
     ``scenes.grasps.JAW_CLEARANCE`` each side, centred on that extent, and half of
     ``part_height`` past ``point`` along the approach; None when that opening is wider than
     the jaws open (or the region has too few points).
 
-    A heuristic of what the maps show: the extent is the region's, so a region that is part of
-    a face (a tube's lit strip, a disc above a wider flange) gives an opening narrower than the
-    part, which the fingers' sweep then meets; and a region about as wide one way as the other
-    has its minor axis set by noise (a square top may be held across its diagonal)."""
+    A heuristic of what the maps show: a region that is part of a face wider than the parts'
+    smallest extent (a disc above a wider flange) gives an opening narrower than the part, which
+    the fingers then meet (:func:`seen_free` sees it, where the sensor saw that face); and a
+    region about as wide one way as the other has its minor axis set by noise (a square top may
+    be held across its diagonal)."""
     from scenes.grasps import JAW_CLEARANCE, JAW_MAX_OPENING, Pick, reference_axis
 
     q = np.asarray(points, dtype=np.float64) - point
@@ -352,8 +362,68 @@ def _across(points, point, approach, part_height):
     yaw = math.atan2(vecs[1, 0], vecs[0, 0])  # the minor axis
     closing = math.cos(yaw) * x + math.sin(yaw) * y
     lo, hi = np.percentile(q @ closing, [2, 98])
-    width = float(hi - lo) + 2 * JAW_CLEARANCE
+    width = max(float(hi - lo), part_height) + 2 * JAW_CLEARANCE
     if width > JAW_MAX_OPENING:
         return None
     centre = point + closing * float(hi + lo) / 2 + np.asarray(approach) * part_height / 2
     return Pick("parallel_jaw", centre, np.asarray(approach), yaw, width)
+
+
+def _reaching(pick, surface, maps, camera, bin_spec, gripper, walls):
+    """``pick`` (the jaws, from :func:`_across`) raised along its approach, by at most
+    :data:`RAISE_STEP` at a time, until :func:`seen_free` (``walls``: its rays), at the highest with its centre at the
+    ``surface`` point; None if never."""
+    from scenes.grasps import Pick
+
+    d = np.asarray(pick.approach)
+    depth = float((np.asarray(pick.point) - np.asarray(surface)) @ d)  # how far below the surface it closes
+    for below in np.linspace(depth, 0.0, int(np.ceil(depth / RAISE_STEP - 1e-9)) + 1):
+        lifted = Pick(pick.kind, np.asarray(pick.point) - d * (depth - below), d, pick.yaw, pick.width)
+        if seen_free(lifted, maps, camera, bin_spec, gripper, walls=walls):
+            return lifted
+    return None
+
+
+FINGER_SAMPLES = 6  # depths along a finger, tip to palm, that seen_free checks
+
+
+def seen_free(pick, maps, camera, bin_spec, gripper=DEFAULT_GRIPPER, *, walls=None):
+    """A jaw pick whose tool meets nothing the sensor saw: its fingers, from their tips back
+    along their length (:data:`FINGER_SAMPLES` depths), and the palm's underside (the outline
+    of ``Gripper.jaw_outline``) lie in front of the surface camera 0's depth map sees at their
+    pixels, or at most :data:`SEEN_TOLERANCE` behind it, and the tips above the floor (by
+    ``scenes.grasps.FLOOR_CLEARANCE``); and no ray of that outline's way in along the approach,
+    from ``Gripper.start_distance`` back, meets a bin wall (as the simulator's sweep,
+    ``sim.picking.sweep``, would fail it; ``walls``: ``MeshRays`` of ``scenes.grasps.bin_walls``,
+    made here if None). Space hidden behind a seen surface counts as taken; where nothing is
+    seen (no depth, off the image, or not in the binary map) it counts as free.
+
+    The depth counts only at the binary map's pixels (``maps.labels`` > 0: lit by all three
+    lights, where the stereo depth is within 1-3 mm). In shadow the stereo matcher carries a
+    part's depth out over the floor beside it: 5-11 mm out from a lone pipe's tube, the depth
+    read 11-19 mm over the floor, and the jaws' tips at the tube's axis, taken for meeting it,
+    were raised until the pipe slipped out."""
+    from scenes.grasps import FLOOR_CLEARANCE
+
+    R = pick.tool_frame()
+    d = np.asarray(pick.approach, dtype=np.float64)
+    outline = gripper.jaw_outline(pick.width)
+    tips = np.isclose(outline[:, 2], gripper.tip_depth)
+    body = [outline[~tips]] + [outline[tips] - [0.0, 0.0, gripper.finger_length * k / (FINGER_SAMPLES - 1)]
+                               for k in range(FINGER_SAMPLES)]
+    tool = np.vstack(body) @ R.T + np.asarray(pick.point)
+    if tool[:, 2].min() < FLOOR_CLEARANCE:
+        return False
+    if walls is None:
+        walls = MeshRays(bin_walls(bin_spec.inner_size, bin_spec.wall_thickness))
+    starts = outline @ R.T + np.asarray(pick.point) - d * gripper.start_distance
+    if np.any(walls(starts, np.repeat(d[None], len(starts), axis=0))[0] <= gripper.start_distance):
+        return False
+    uv, z = camera.project(tool)
+    depth = np.asarray(maps.depth)
+    H, W = depth.shape
+    u, v = np.round(uv[:, 0]), np.round(uv[:, 1])
+    seen = (z > 0) & (u >= 0) & (u < W) & (v >= 0) & (v < H)
+    vs, us = v[seen].astype(int), u[seen].astype(int)
+    surface = np.where(np.asarray(maps.labels)[vs, us] > 0, depth[vs, us], np.nan)
+    return not np.any(z[seen] > surface + SEEN_TOLERANCE)

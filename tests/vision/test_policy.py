@@ -101,8 +101,9 @@ def test_a_pick_from_the_maps_alone_lands_on_the_lone_block_not_the_bin(env):
 def test_a_jaw_pick_from_the_maps_alone_closes_across_the_lone_pipe():
     """vision.policy.region_picks with the jaws: the highest region of a lone t_pipe lying in
     the tray is a strip of its tube; the jaws close across the tube (square to its axis, design
-    x), opened to less than they can and more than the tube's 30 mm, half the pipe's smallest
-    extent (15 mm) below the strip's top; after it fails, it is passed over; the pick succeeds."""
+    x), opened to less than they can and more than the tube's 30 mm, over its axis, at most half
+    the pipe's smallest extent (15 mm) below the strip's top; after it fails, it is passed over;
+    the pick succeeds."""
     recipe = SceneRecipe.from_dict({**TRAY, "parts": [{"part": "t_pipe", "count": 1}]})
     env = gym.make("binpick/BinPickJaw-v0", recipe=recipe, quality=QUALITY)
     try:
@@ -125,7 +126,9 @@ def _jaw_pick_across_the_pipe(env):
     assert abs((design[:3, :3] @ picks[0].closing_axis())[0]) < 0.2  # across the tube, not along it
     assert 0.030 < picks[0].width <= JAW_MAX_OPENING
     x, y, z = (design[:3, :3] @ picks[0].point + design[:3, 3]) * 1000
-    assert abs(y) < 8 and abs(z) < 8  # on the tube's axis (design y 0, z 0 with its 15 mm radius)
+    # over the tube's axis (design y 0, z 0 with its 15 mm radius), between the axis and the top: 5-11 mm out
+    # from the tube, the stereo depth reads 11-19 mm over the floor (measured), so tips at the axis's depth rise
+    assert abs(y) < 8 and -8 < z <= 15
     action = region_pick(maps, cameras[0], u.coding, u.recipe.bin, part_height=height)
     # a failed pick is remembered by its action's point (sim.policies.FailureMemory): passed over after it
     failed = u.coding.decode(action).point
@@ -133,6 +136,62 @@ def _jaw_pick_across_the_pipe(env):
     assert all(np.linalg.norm(p.point - failed) > AVOID_RADIUS for p in again)
     obs, reward, terminated, truncated, info = env.step(action)
     assert (reward, info["reason"], info["picked"]) == (1.0, "picked", 0)
+
+
+def test_a_jaw_pick_is_seen_free_only_where_its_fingers_meet_nothing_the_sensor_saw():
+    """vision.policy.seen_free on a known depth map: a camera 0.85 m over the tray's floor,
+    looking straight down, sees a box 30 mm tall at x 20..50 mm, |y| <= 30 mm. A pick closing
+    along x 30 mm wide, its centre 15 mm up: free beside the box; its finger over the box's top
+    meets it; raised so its tips (8 mm past the centre) clear the top, free; a finger past
+    the bin's wall is not free, nor a tilted tip in the floor, nor a tilted way in that crosses
+    the wall below the rim; where the sensor saw no depth, or the binary map does not hold the
+    pixel, nothing is there to meet, but the floor is; the palm meets a post the fingers
+    straddle."""
+    from types import SimpleNamespace
+
+    from scenes.grasps import Pick
+    from scenes.recipe import BinSpec
+    from sim.rig import Camera
+    from vision.policy import SEEN_TOLERANCE, seen_free
+
+    K = np.array([[1000.0, 0.0, 319.5], [0.0, 1000.0, 239.5], [0.0, 0.0, 1.0]])
+    T = np.array([[1.0, 0, 0, 0], [0, -1.0, 0, 0], [0, 0, -1.0, 0.85], [0, 0, 0, 1.0]])
+    camera = Camera("top", 640, 480, K, T)
+    v, u = np.mgrid[0:480, 0:640].astype(np.float64)
+    top = 0.85 - 0.03  # the box's top, as depth
+    x, y = (u - 319.5) * top / 1000.0, -(v - 239.5) * top / 1000.0
+    depth = np.where((x >= 0.02) & (x <= 0.05) & (np.abs(y) <= 0.03), top, 0.85)
+    maps = SimpleNamespace(depth=depth, labels=np.ones(depth.shape, dtype=np.int32))
+    tray = BinSpec(inner_size=(0.3, 0.2, 0.08))
+    down = np.array([0.0, 0.0, -1.0])
+
+    def pick(x, z, approach=down):
+        return Pick("parallel_jaw", np.array([x, 0.0, z]), approach, 0.0, 0.03)
+
+    assert pick(0.0, 0.015).closing_axis() @ [1.0, 0.0, 0.0] == pytest.approx(1.0)  # yaw 0 closes along x here
+    assert seen_free(pick(-0.04, 0.015), maps, camera, tray)  # fingers at x -61..-19 mm and beside the box
+    assert not seen_free(pick(0.0, 0.015), maps, camera, tray)  # the +x finger (15..21 mm) reaches into the box
+    assert seen_free(pick(0.0, 0.03 + 0.008 + SEEN_TOLERANCE), maps, camera, tray)  # its tips just over the top
+    assert seen_free(pick(0.0, 0.03 + 0.008 - SEEN_TOLERANCE / 2), maps, camera, tray)  # within the tolerance
+    assert not seen_free(pick(0.0, 0.03 + 0.008 - 2 * SEEN_TOLERANCE), maps, camera, tray)
+    assert not seen_free(pick(0.13, 0.015), maps, camera, tray)  # a finger at x 145..151 mm: the wall at 150
+    tilted = np.array([np.sin(np.radians(40)), 0.0, -np.cos(np.radians(40))])
+    assert seen_free(pick(-0.06, 0.03, tilted), maps, camera, tray)  # tilted 40 deg, its lower tip 10 mm up
+    assert not seen_free(pick(-0.06, 0.015, tilted), maps, camera, tray)  # that tip 5 mm into the floor
+    assert not seen_free(pick(-0.10, 0.03, tilted), maps, camera, tray)  # inside (x >= -138 mm); its way in
+    # crosses the -x wall below the rim
+    assert seen_free(pick(0.0, 0.015), SimpleNamespace(depth=np.full((480, 640), np.nan), labels=maps.labels),
+                     camera, tray)
+    unlit = SimpleNamespace(depth=depth, labels=np.where(depth < 0.85, 0, 1))  # the box out of the binary map
+    assert seen_free(pick(0.0, 0.015), unlit, camera, tray)
+    assert not seen_free(pick(-0.04, 0.005), unlit, camera, tray)  # but the tips 3 mm into the known floor
+    # a post 60 mm tall, |x| <= 10 mm, that fingers 40 mm apart straddle: the palm (42 mm behind the centre) meets it
+    tall = 0.85 - 0.06
+    x, y = (u - 319.5) * tall / 1000.0, -(v - 239.5) * tall / 1000.0
+    post = SimpleNamespace(depth=np.where((np.abs(x) <= 0.01) & (np.abs(y) <= 0.03), tall, 0.85), labels=maps.labels)
+    wide = Pick("parallel_jaw", np.array([0.0, 0.0, 0.01]), down, 0.0, 0.04)
+    assert not seen_free(wide, post, camera, tray)
+    assert seen_free(Pick("parallel_jaw", np.array([0.0, 0.0, 0.025]), down, 0.0, 0.04), post, camera, tray)
 
 
 def _seen_alone(env, name):
