@@ -48,6 +48,7 @@ CONFIRM_DEG = 15.0  # the needles over a planned cup within this of its face's n
 CONFIRM_DEPTH = 0.005  # m: and the depth there within this of the planned contact
 ROOM_SLACK_PX = 2.0  # a cup planned to the edge of its face: the edge map's width and rounding
 SEEN_TOLERANCE = 0.003  # m: a finger this far behind the surface camera 0 sees there meets it (stereo's bias: 1-3 mm)
+UNLIT_TOLERANCE = 0.008  # m: the same off the binary map (in shadow, where the stereo depth strays; seen_free)
 RAISE_STEP = 0.0025  # m: a jaw pick from the maps is raised by this until its fingers reach only free space
 
 
@@ -391,18 +392,19 @@ def seen_free(pick, maps, camera, bin_spec, gripper=DEFAULT_GRIPPER, *, walls=No
     """A jaw pick whose tool meets nothing the sensor saw: its fingers, from their tips back
     along their length (:data:`FINGER_SAMPLES` depths), and the palm's underside (the outline
     of ``Gripper.jaw_outline``) lie in front of the surface camera 0's depth map sees at their
-    pixels, or at most :data:`SEEN_TOLERANCE` behind it, and the tips above the floor (by
-    ``scenes.grasps.FLOOR_CLEARANCE``); and no ray of that outline's way in along the approach,
-    from ``Gripper.start_distance`` back, meets a bin wall (as the simulator's sweep,
-    ``sim.picking.sweep``, would fail it; ``walls``: ``MeshRays`` of ``scenes.grasps.bin_walls``,
-    made here if None). Space hidden behind a seen surface counts as taken; where nothing is
-    seen (no depth, off the image, or not in the binary map) it counts as free.
+    pixels, or at most :data:`SEEN_TOLERANCE` behind it (:data:`UNLIT_TOLERANCE` off the binary
+    map), and the tips above the floor (by ``scenes.grasps.FLOOR_CLEARANCE``); and no ray of
+    that outline's way in along the approach, from ``Gripper.start_distance`` back, meets a bin
+    wall (as the simulator's sweep, ``sim.picking.sweep``, would fail it; ``walls``:
+    ``MeshRays`` of ``scenes.grasps.bin_walls``, made here if None). Space hidden behind a seen
+    surface counts as taken; where nothing is seen (no depth, off the image) it counts as free.
 
-    The depth counts only at the binary map's pixels (``maps.labels`` > 0: lit by all three
-    lights, where the stereo depth is within 1-3 mm). In shadow the stereo matcher carries a
-    part's depth out over the floor beside it: 5-11 mm out from a lone pipe's tube, the depth
-    read 11-19 mm over the floor, and the jaws' tips at the tube's axis, taken for meeting it,
-    were raised until the pipe slipped out."""
+    The binary map's pixels (``maps.labels`` > 0) are lit by all three lights, where the stereo
+    depth is within 1-3 mm. In shadow the stereo matcher carries a part's depth out over the
+    floor beside it: 5-11 mm out from a lone pipe's tube, the depth read 11-19 mm over the floor.
+    With one tolerance everywhere, the jaws' tips at the tube's axis were taken for meeting it
+    and raised until the pipe slipped out; with no depth off the binary map, the fingers landed
+    on neighbours in shadow (DEVELOPERS.md has the measurements)."""
     from scenes.grasps import FLOOR_CLEARANCE
 
     R = pick.tool_frame()
@@ -425,5 +427,5 @@ def seen_free(pick, maps, camera, bin_spec, gripper=DEFAULT_GRIPPER, *, walls=No
     u, v = np.round(uv[:, 0]), np.round(uv[:, 1])
     seen = (z > 0) & (u >= 0) & (u < W) & (v >= 0) & (v < H)
     vs, us = v[seen].astype(int), u[seen].astype(int)
-    surface = np.where(np.asarray(maps.labels)[vs, us] > 0, depth[vs, us], np.nan)
-    return not np.any(z[seen] > surface + SEEN_TOLERANCE)
+    tolerance = np.where(np.asarray(maps.labels)[vs, us] > 0, SEEN_TOLERANCE, UNLIT_TOLERANCE)
+    return not np.any(z[seen] > depth[vs, us] + tolerance)

@@ -144,15 +144,15 @@ def test_a_jaw_pick_is_seen_free_only_where_its_fingers_meet_nothing_the_sensor_
     along x 30 mm wide, its centre 15 mm up: free beside the box; its finger over the box's top
     meets it; raised so its tips (8 mm past the centre) clear the top, free; a finger past
     the bin's wall is not free, nor a tilted tip in the floor, nor a tilted way in that crosses
-    the wall below the rim; where the sensor saw no depth, or the binary map does not hold the
-    pixel, nothing is there to meet, but the floor is; the palm meets a post the fingers
+    the wall below the rim; off the binary map the tolerance is wider; where the sensor saw no
+    depth, nothing is there to meet, but the floor is; the palm meets a post the fingers
     straddle."""
     from types import SimpleNamespace
 
     from scenes.grasps import Pick
     from scenes.recipe import BinSpec
     from sim.rig import Camera
-    from vision.policy import SEEN_TOLERANCE, seen_free
+    from vision.policy import SEEN_TOLERANCE, UNLIT_TOLERANCE, seen_free
 
     K = np.array([[1000.0, 0.0, 319.5], [0.0, 1000.0, 239.5], [0.0, 0.0, 1.0]])
     T = np.array([[1.0, 0, 0, 0], [0, -1.0, 0, 0], [0, 0, -1.0, 0.85], [0, 0, 0, 1.0]])
@@ -180,11 +180,13 @@ def test_a_jaw_pick_is_seen_free_only_where_its_fingers_meet_nothing_the_sensor_
     assert not seen_free(pick(-0.06, 0.015, tilted), maps, camera, tray)  # that tip 5 mm into the floor
     assert not seen_free(pick(-0.10, 0.03, tilted), maps, camera, tray)  # inside (x >= -138 mm); its way in
     # crosses the -x wall below the rim
-    assert seen_free(pick(0.0, 0.015), SimpleNamespace(depth=np.full((480, 640), np.nan), labels=maps.labels),
-                     camera, tray)
+    maps_without_depth = SimpleNamespace(depth=np.full((480, 640), np.nan), labels=maps.labels)
+    assert seen_free(pick(0.0, 0.015), maps_without_depth, camera, tray)
     unlit = SimpleNamespace(depth=depth, labels=np.where(depth < 0.85, 0, 1))  # the box out of the binary map
-    assert seen_free(pick(0.0, 0.015), unlit, camera, tray)
-    assert not seen_free(pick(-0.04, 0.005), unlit, camera, tray)  # but the tips 3 mm into the known floor
+    assert not seen_free(pick(0.0, 0.015), unlit, camera, tray)
+    tips_in = 0.03 + 0.008 - (SEEN_TOLERANCE + UNLIT_TOLERANCE) / 2  # tips between the two tolerances into the top
+    assert seen_free(pick(0.0, tips_in), unlit, camera, tray) and not seen_free(pick(0.0, tips_in), maps, camera, tray)
+    assert not seen_free(pick(-0.04, 0.005), maps_without_depth, camera, tray)  # the tips 3 mm into the floor
     # a post 60 mm tall, |x| <= 10 mm, that fingers 40 mm apart straddle: the palm (42 mm behind the centre) meets it
     tall = 0.85 - 0.06
     x, y = (u - 319.5) * tall / 1000.0, -(v - 239.5) * tall / 1000.0
