@@ -101,9 +101,9 @@ def test_a_pick_from_the_maps_alone_lands_on_the_lone_block_not_the_bin(env):
 def test_a_jaw_pick_from_the_maps_alone_closes_across_the_lone_pipe():
     """vision.policy.region_picks with the jaws: the highest region of a lone t_pipe lying in
     the tray is a strip of its tube; the jaws close across the tube (square to its axis, design
-    x), opened to less than they can and more than the tube's 30 mm, over its axis, at most half
-    the pipe's smallest extent (15 mm) below the strip's top; after it fails, it is passed over;
-    the pick succeeds."""
+    x), opened to less than they can and more than the tube's 30 mm, on its axis (half the pipe's
+    smallest extent, 15 mm, below the strip's top) or raised less than its tips reach past it;
+    after it fails, it is passed over; the pick succeeds."""
     recipe = SceneRecipe.from_dict({**TRAY, "parts": [{"part": "t_pipe", "count": 1}]})
     env = gym.make("binpick/BinPickJaw-v0", recipe=recipe, quality=QUALITY)
     try:
@@ -126,9 +126,9 @@ def _jaw_pick_across_the_pipe(env):
     assert abs((design[:3, :3] @ picks[0].closing_axis())[0]) < 0.2  # across the tube, not along it
     assert 0.030 < picks[0].width <= JAW_MAX_OPENING
     x, y, z = (design[:3, :3] @ picks[0].point + design[:3, 3]) * 1000
-    # over the tube's axis (design y 0, z 0 with its 15 mm radius), between the axis and the top: 5-11 mm out
-    # from the tube, the stereo depth reads 11-19 mm over the floor (measured), so tips at the axis's depth rise
-    assert abs(y) < 8 and -8 < z <= 15
+    # on the tube's axis (design y 0, z 0 with its 15 mm radius), or raised less than the tips' 8 mm past the
+    # centre: the tips still below the axis (in shadow beside the tube the stereo depth reads 11-19 mm over the floor)
+    assert abs(y) < 8 and abs(z) < 8
     action = region_pick(maps, cameras[0], u.coding, u.recipe.bin, part_height=height)
     # a failed pick is remembered by its action's point (sim.policies.FailureMemory): passed over after it
     failed = u.coding.decode(action).point
