@@ -49,7 +49,7 @@ CONFIRM_DEPTH = 0.005  # m: and the depth there within this of the planned conta
 ROOM_SLACK_PX = 2.0  # a cup planned to the edge of its face: the edge map's width and rounding
 SEEN_TOLERANCE = 0.003  # m: a finger this far behind the surface camera 0 sees there meets it (stereo's bias: 1-3 mm)
 UNLIT_TOLERANCE = 0.008  # m: the same off the binary map (in shadow, where the stereo depth strays; seen_free)
-RAISE_STEP = 0.0025  # m: a jaw pick from the maps is raised by this until its fingers reach only free space
+RAISE_STEP = 0.0025  # m: a jaw pick from the maps is raised at most this at a time until it is seen free
 
 
 class VisionPolicy:
@@ -282,10 +282,10 @@ def region_picks(maps, camera, kind, bin_spec, *, avoid=(), part_height=0.02, gr
     over that patch, tilted no further than the actions allow. The jaws close
     across the region (:func:`_across`): along its narrowest direction square to the approach,
     opened to its extent there (at least ``part_height``) and the clearance each side, half of
-    ``part_height`` below that point, raised (by at most :data:`RAISE_STEP` at a time) up to that point until the
-    fingers and the palm reach only space the maps see free (:func:`seen_free`); a region wider
-    than the jaws open, or whose fingers meet something seen even at its surface, is passed
-    over. Regions are ordered by that point's height (the paper's height strategy).
+    ``part_height`` below that point, raised (by at most :data:`RAISE_STEP` at a time) up to
+    that point until the fingers and the palm reach only space the maps see free
+    (:func:`seen_free`); a region wider than the jaws open, or whose fingers meet something
+    seen even at its surface, is passed over. Regions are ordered by that point's height (the paper's height strategy).
     Picks whose point (the jaws': the grasp centre) is within ``scenes.grasps.AVOID_RADIUS`` of
     a point in ``avoid`` (the points of failed actions, ``sim.policies.FailureMemory``) are
     passed over.
@@ -372,8 +372,8 @@ def _across(points, point, approach, part_height):
 
 def _reaching(pick, surface, maps, camera, bin_spec, gripper, walls):
     """``pick`` (the jaws, from :func:`_across`) raised along its approach, by at most
-    :data:`RAISE_STEP` at a time, until :func:`seen_free` (``walls``: its rays), at the highest with its centre at the
-    ``surface`` point; None if never."""
+    :data:`RAISE_STEP` at a time, until :func:`seen_free` (``walls``: its rays), at the highest
+    with its centre at the ``surface`` point; None if never."""
     from scenes.grasps import Pick
 
     d = np.asarray(pick.approach)
@@ -393,10 +393,10 @@ def seen_free(pick, maps, camera, bin_spec, gripper=DEFAULT_GRIPPER, *, walls=No
     along their length (:data:`FINGER_SAMPLES` depths), and the palm's underside (the outline
     of ``Gripper.jaw_outline``) lie in front of the surface camera 0's depth map sees at their
     pixels, or at most :data:`SEEN_TOLERANCE` behind it (:data:`UNLIT_TOLERANCE` off the binary
-    map), and the tips above the floor (by ``scenes.grasps.FLOOR_CLEARANCE``); and no ray of
-    that outline's way in along the approach, from ``Gripper.start_distance`` back, meets a bin
-    wall (as the simulator's sweep, ``sim.picking.sweep``, would fail it; ``walls``:
-    ``MeshRays`` of ``scenes.grasps.bin_walls``, made here if None). Space hidden behind a seen
+    map); and the planner's own test against the bin's walls passes (``scenes.grasps._free``
+    with ``walls``, ``MeshRays`` of ``scenes.grasps.bin_walls``, made here if None: no ray of
+    the outline's way in along the approach meets a wall before the grasp, and the tips stay
+    above the floor). Space hidden behind a seen
     surface counts as taken; where nothing is seen (no depth, off the image) it counts as free.
 
     The binary map's pixels (``maps.labels`` > 0) are lit by all three lights, where the stereo
@@ -405,22 +405,17 @@ def seen_free(pick, maps, camera, bin_spec, gripper=DEFAULT_GRIPPER, *, walls=No
     With one tolerance everywhere, the jaws' tips at the tube's axis were taken for meeting it
     and raised until the pipe slipped out; with no depth off the binary map, the fingers landed
     on neighbours in shadow (DEVELOPERS.md has the measurements)."""
-    from scenes.grasps import FLOOR_CLEARANCE
+    from scenes.grasps import _free
 
-    R = pick.tool_frame()
-    d = np.asarray(pick.approach, dtype=np.float64)
+    if walls is None:
+        walls = MeshRays(bin_walls(bin_spec.inner_size, bin_spec.wall_thickness))
+    if not _free([pick], walls, gripper)[0]:
+        return False
     outline = gripper.jaw_outline(pick.width)
     tips = np.isclose(outline[:, 2], gripper.tip_depth)
     body = [outline[~tips]] + [outline[tips] - [0.0, 0.0, gripper.finger_length * k / (FINGER_SAMPLES - 1)]
                                for k in range(FINGER_SAMPLES)]
-    tool = np.vstack(body) @ R.T + np.asarray(pick.point)
-    if tool[:, 2].min() < FLOOR_CLEARANCE:
-        return False
-    if walls is None:
-        walls = MeshRays(bin_walls(bin_spec.inner_size, bin_spec.wall_thickness))
-    starts = outline @ R.T + np.asarray(pick.point) - d * gripper.start_distance
-    if np.any(walls(starts, np.repeat(d[None], len(starts), axis=0))[0] <= gripper.start_distance):
-        return False
+    tool = np.vstack(body) @ pick.tool_frame().T + np.asarray(pick.point)
     uv, z = camera.project(tool)
     depth = np.asarray(maps.depth)
     H, W = depth.shape
