@@ -319,20 +319,24 @@ class DepthCheck:
         points, normals, offsets = self._samples[4 if coarse else 1]
         R, t = poses[:, :3, :3], poses[:, :3, 3]
         K, (h, w) = (self.K_half, self.shape_half) if half else (self.K, self.shape)
+        # a sample faces the camera (at the origin) when (R n) . (R p + t) = n . p + n . R^T t < 0: only those
+        # (under half of them) are projected, each pose's in one product
+        facing = np.einsum("bji,bj->bi", R, t) @ normals.T + offsets < 0
+        pose, sample = np.divmod(np.flatnonzero(facing), len(points))
         M = np.empty((len(poses), 4, 3))
         M[:, :3], M[:, 3] = (K @ R).transpose(0, 2, 1), t @ K.T
-        uvz = np.matmul(points, M)  # (B, N, 3): K (R p + t) of every sample (p, 1) at every pose
-        z = uvz[..., 2]
+        uvz = np.empty((len(sample), 3))  # K (R p + t) of each facing sample (p, 1)
+        ends = np.cumsum(facing.sum(axis=1))
+        for b, (a, e) in enumerate(zip(np.r_[0, ends[:-1]], ends)):
+            if e > a:
+                np.matmul(points[sample[a:e]], M[b], out=uvz[a:e])
+        z = uvz[:, 2]
         with np.errstate(divide="ignore", invalid="ignore"):
-            u = np.rint(uvz[..., 0] / z)
-            v = np.rint(uvz[..., 1] / z)
-        # a sample faces the camera (at the origin) when (R n) . (R p + t) = n . p + n . R^T t < 0
-        seen = np.einsum("bji,bj->bi", R, t) @ normals.T + offsets < 0
-        seen &= (z > 1e-3) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
-        flat = np.flatnonzero(seen)
-        pose, sample = np.divmod(flat, len(points))
-        z = z.ravel()[flat]
-        pix = v.ravel()[flat].astype(np.int64) * w + u.ravel()[flat].astype(np.int64)
+            u = np.rint(uvz[:, 0] / z)
+            v = np.rint(uvz[:, 1] / z)
+        keep = np.flatnonzero((z > 1e-3) & (u >= 0) & (u < w) & (v >= 0) & (v < h))
+        pose, sample, z = pose[keep], sample[keep], z[keep]
+        pix = v[keep].astype(np.int64) * w + u[keep].astype(np.int64)
         if len(pix):
             # the z-buffer: each pose's pixels from its least to its greatest, the poses one after another
             starts = np.flatnonzero(np.r_[True, pose[1:] != pose[:-1]])
