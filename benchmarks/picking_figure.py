@@ -20,18 +20,6 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
-def silhouette(mesh, T_world_obj, camera):
-    """``(H, W) uint8`` mask of ``mesh`` at ``T_world_obj`` seen by ``camera`` (sim.rig.Camera)."""
-    import cv2
-
-    v = np.asarray(mesh.vertices) @ T_world_obj[:3, :3].T + T_world_obj[:3, 3]
-    uv, _ = camera.project(v)
-    mask = np.zeros((camera.height, camera.width), dtype=np.uint8)
-    for tri in np.asarray(mesh.faces):
-        cv2.fillPoly(mask, [np.round(uv[tri]).astype(np.int32)], 1)
-    return mask
-
-
 def main(argv=None):
     import cv2
 
@@ -41,6 +29,7 @@ def main(argv=None):
     from sim.preview import write_png
     from sim.task import observation_from_images
     from vision.policy import VisionPolicy
+    from vision.world_model import silhouette
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--part", default="holed_block")

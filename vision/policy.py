@@ -11,7 +11,8 @@ The action is the first of, in this order (``last["source"]`` says which):
 
 1. ``model``: a free grasp that the maps bear out (:func:`confirmed`: for suction, camera 0
    sees the contact point inside one face with room for the cup, at the planned depth, with
-   the needles there along the face's normal; a jaw grasp needs no more than the world model);
+   the needles there along the face's normal; for the jaws, :func:`seen_free`: the fingers and
+   the palm meet nothing the sensor saw, the part's own pixels at its recognised pose left out);
 2. ``maps``: a pick from the maps alone (:func:`region_picks`: the middle of the largest whole
    patch of face of the highest region that is not the bin, along its needles; the jaws close
    across that region, as deep as the maps see room for the fingers, :func:`seen_free`);
@@ -24,7 +25,9 @@ The action is the first of, in this order (``last["source"]`` says which):
 The order is measured (DEVELOPERS.md, "The vision policy"): on 9 fresh bins of 20 parts, each
 simulated on the true pile, the first free suction grasp of every detection was picked 24
 of 24 times where the maps bore it out and 60 of 75 where they did not, and the maps' own
-first 4 picks of 8 bins 30 of 30 times.
+first 4 picks of 8 bins 30 of 30 times. With the jaws, over 30 tray bins (fresh and part-way
+emptied), the grasps on recognised poses were picked 252 of 252 times where the maps bore them
+out and 149 of 165 where they did not.
 
 It reads only the observation and what a user's cell knows: the CAD parts, the bin and the
 rig the trees were compiled for, and the action coding.
@@ -41,6 +44,7 @@ from scenes.grasps import DEFAULT_GRIPPER, PLAN_GROW, MeshRays, bin_walls, place
 from sim.actions import HEAP_MARGIN
 from sim.policies import FailureMemory, blind_action
 from sim.task import observation_from_images
+from vision.world_model import silhouette
 
 STRATEGIES = ("height", "score")
 POSE_MARGIN = PLAN_GROW  # m: the recognised pose may be this far off (scenes.grasps.plan)
@@ -94,6 +98,7 @@ class VisionPolicy:
             raise InputError(f"vision policy: no tree for part {missing[0]!r}; expected one per part of the recipe")
         self._part_height = min(float(np.min(p.mesh.extents)) for p in self._parts.values())
         self._walls = bin_walls(self._recipe.bin.inner_size, self._recipe.bin.wall_thickness)
+        self._wall_rays = MeshRays(self._walls)
         self.strategy, self.limit, self.verify_mode, self.workers = strategy, limit, verify_mode, workers
         self.min_score = float(min_score)
         self._memory = FailureMemory(self._coding)
@@ -125,6 +130,7 @@ class VisionPolicy:
                       for i, d in enumerate(rec.detections) if d.checked >= self.min_score]
         t1 = time.perf_counter()
         room = face_room(maps)
+        owns = {}  # detection -> the pixels it covers at its pose (the jaws' check, _borne_out)
         action, chosen, source, fallback = None, None, "blind", None
         for k in self._order(found):
             for pick in self._model_picks(found, k):
@@ -132,7 +138,7 @@ class VisionPolicy:
                     encoded = self._coding.encode(pick)
                 except InputError:
                     continue
-                if self._coding.kind != "suction" or confirmed(pick, maps, cameras[0], room, self._gripper):
+                if self._borne_out(pick, k, found, maps, cameras[0], room, owns):
                     action, chosen, source = encoded, k, "model"
                     break
                 if fallback is None:
@@ -152,6 +158,17 @@ class VisionPolicy:
                                                             "score": found[chosen][2]},
                      "recognition_s": t1 - t0, "planning_s": time.perf_counter() - t1}
         return action
+
+    def _borne_out(self, pick, k, found, maps, camera, room, owns):
+        """A grasp planned on detection ``k`` of ``found`` that the maps bear out: :func:`confirmed`
+        (suction), or :func:`seen_free` with the part's own pixels at its recognised pose left out
+        (the jaws; ``owns`` keeps each detection's pixels)."""
+        if self._coding.kind == "suction":
+            return confirmed(pick, maps, camera, room, self._gripper)
+        if k not in owns:
+            name, T_world_obj = found[k][:2]
+            owns[k] = silhouette(self._parts[name].mesh, T_world_obj, camera) > 0
+        return seen_free(pick, maps, camera, self._recipe.bin, self._gripper, walls=self._wall_rays, own=owns[k])
 
     def _model_picks(self, found, k):
         """Free grasps of detection ``k`` in the world model: the other detections, the prisms
@@ -388,7 +405,7 @@ def _reaching(pick, surface, maps, camera, bin_spec, gripper, walls):
 FINGER_SAMPLES = 6  # depths along a finger, tip to palm, that seen_free checks
 
 
-def seen_free(pick, maps, camera, bin_spec, gripper=DEFAULT_GRIPPER, *, walls=None):
+def seen_free(pick, maps, camera, bin_spec, gripper=DEFAULT_GRIPPER, *, walls=None, own=None):
     """A jaw pick whose tool meets nothing the sensor saw: its fingers, from their tips back
     along their length (:data:`FINGER_SAMPLES` depths), and the palm's underside (the outline
     of ``Gripper.jaw_outline``) lie in front of the surface camera 0's depth map sees at their
@@ -398,6 +415,10 @@ def seen_free(pick, maps, camera, bin_spec, gripper=DEFAULT_GRIPPER, *, walls=No
     the outline's way in along the approach meets a wall before the grasp, and the tips stay
     above the floor). Space hidden behind a seen
     surface counts as taken; where nothing is seen (no depth, off the image) it counts as free.
+    ``own`` ((H, W) bool, optional): camera 0's pixels that the part to be grasped covers at its
+    recognised pose (:func:`vision.world_model.silhouette`); the tool there is not checked, as
+    the part's own surface hides fingers that straddle it (the planner has checked them against
+    the part at that pose).
 
     The binary map's pixels (``maps.labels`` > 0) are lit by all three lights, where the stereo
     depth is within 1-3 mm. In shadow the stereo matcher carries a part's depth out over the
@@ -421,6 +442,9 @@ def seen_free(pick, maps, camera, bin_spec, gripper=DEFAULT_GRIPPER, *, walls=No
     H, W = depth.shape
     u, v = np.round(uv[:, 0]), np.round(uv[:, 1])
     seen = (z > 0) & (u >= 0) & (u < W) & (v >= 0) & (v < H)
-    vs, us = v[seen].astype(int), u[seen].astype(int)
+    vs, us, z = v[seen].astype(int), u[seen].astype(int), z[seen]
+    if own is not None:
+        other = ~np.asarray(own, dtype=bool)[vs, us]
+        vs, us, z = vs[other], us[other], z[other]
     tolerance = np.where(np.asarray(maps.labels)[vs, us] > 0, SEEN_TOLERANCE, UNLIT_TOLERANCE)
-    return not np.any(z[seen] > depth[vs, us] + tolerance)
+    return not np.any(z > depth[vs, us] + tolerance)

@@ -1,6 +1,7 @@
 """The world model around a detection, for grasping (the paper's "Applying the interpretation
 tree": neighbouring regions modelled as dodecagonal prisms): :func:`obstacles`, used by
-:func:`vision.recognize.recognize` and read by the vision policy's collision check."""
+:func:`vision.recognize.recognize` and read by the vision policy's collision check; and
+:func:`silhouette`, the pixels a part at a believed pose covers in a camera's image."""
 
 import numpy as np
 
@@ -34,3 +35,16 @@ def obstacles(detection, regions, candidates, diameter, *, sides=12):
         out.append({"region": int(k), "footprint_xy": corners.tolist(), "z_min": 0.0,
                     "z_max": float(np.percentile(w[:, 2], 95))})
     return out
+
+
+def silhouette(mesh, T_world_obj, camera):
+    """``(H, W) uint8``: 1 on the pixels of ``camera`` (sim.rig.Camera) that ``mesh`` (the part's,
+    trimesh) covers at ``T_world_obj``, its triangles filled as projected."""
+    import cv2
+
+    v = np.asarray(mesh.vertices) @ np.asarray(T_world_obj)[:3, :3].T + np.asarray(T_world_obj)[:3, 3]
+    uv, _ = camera.project(v)
+    mask = np.zeros((camera.height, camera.width), dtype=np.uint8)
+    for tri in np.round(uv[np.asarray(mesh.faces)]).astype(np.int32):  # one at a time: several polygons in
+        cv2.fillPoly(mask, [tri], 1)  # one call fill by the even-odd rule, and a closed mesh covers its pixels twice
+    return mask

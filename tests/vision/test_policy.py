@@ -196,6 +196,44 @@ def test_a_jaw_pick_is_seen_free_only_where_its_fingers_meet_nothing_the_sensor_
     assert seen_free(Pick("parallel_jaw", np.array([0.0, 0.0, 0.025]), down, 0.0, 0.04), post, camera, tray)
 
 
+def test_the_part_to_be_grasped_hides_nothing_from_the_jaws_but_a_neighbour_does():
+    """seen_free's ``own``: the same camera over a 30 x 60 x 30 mm box (x 20..50 mm) as above. Its
+    silhouette (vision.world_model.silhouette) is its top's footprint in pixels; a pick whose
+    +x finger reaches into the box is not free, unless the box is the part to be grasped (its
+    own pixels are left out: the planner checked the fingers against it); a neighbour's
+    pixels are still checked."""
+    from types import SimpleNamespace
+
+    import trimesh
+
+    from scenes.grasps import Pick
+    from scenes.recipe import BinSpec
+    from sim.rig import Camera
+    from vision.policy import seen_free
+    from vision.world_model import silhouette
+
+    K = np.array([[1000.0, 0.0, 319.5], [0.0, 1000.0, 239.5], [0.0, 0.0, 1.0]])
+    T = np.array([[1.0, 0, 0, 0], [0, -1.0, 0, 0], [0, 0, -1.0, 0.85], [0, 0, 0, 1.0]])
+    camera = Camera("top", 640, 480, K, T)
+    v, u = np.mgrid[0:480, 0:640].astype(np.float64)
+    top = 0.85 - 0.03
+    x, y = (u - 319.5) * top / 1000.0, -(v - 239.5) * top / 1000.0
+    on_top = (x >= 0.02) & (x <= 0.05) & (np.abs(y) <= 0.03)
+    maps = SimpleNamespace(depth=np.where(on_top, top, 0.85), labels=np.ones(on_top.shape, dtype=np.int32))
+    box = trimesh.creation.box(extents=(0.03, 0.06, 0.03))
+    own = silhouette(box, make_transform(np.eye(3), [0.035, 0.0, 0.015]), camera) > 0
+    assert own.shape == (480, 640)
+    assert (own & on_top).sum() == on_top.sum()  # the top's pixels, and its sides' few seen past them
+    assert own.sum() <= on_top.sum() + 2 * (on_top.sum(axis=0).max() + on_top.sum(axis=1).max())
+    into = Pick("parallel_jaw", np.array([0.0, 0.0, 0.015]), np.array([0.0, 0.0, -1.0]), 0.0, 0.03)
+    tray = BinSpec(inner_size=(0.3, 0.2, 0.08))
+    assert not seen_free(into, maps, camera, tray)
+    assert seen_free(into, maps, camera, tray, own=own)
+    assert not seen_free(into, maps, camera, tray, own=np.zeros_like(own))
+    neighbour = silhouette(box, make_transform(np.eye(3), [-0.035, 0.0, 0.015]), camera) > 0  # at x -50..-20 mm
+    assert not seen_free(into, maps, camera, tray, own=neighbour)
+
+
 def _seen_alone(env, name):
     """``(part, T_world_obj, cameras, maps)``: a lone ``name`` lying on the tray's floor, turned
     0.4 rad about z, as the env's sensor sees it after ``reset``."""
