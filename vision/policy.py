@@ -25,9 +25,9 @@ The action is the first of, in this order (``last["source"]`` says which):
 The order is measured (DEVELOPERS.md, "The vision policy"): on 9 fresh bins of 20 parts, each
 simulated on the true pile, the first free suction grasp of every detection was picked 24
 of 24 times where the maps bore it out and 60 of 75 where they did not, and the maps' own
-first 4 picks of 8 bins 30 of 30 times. With the jaws, over 30 tray bins (fresh and part-way
-emptied), the grasps on recognised poses were picked 252 of 252 times where the maps bore them
-out and 149 of 165 where they did not.
+first 4 picks of 8 bins 30 of 30 times. With the jaws, over 30 tray bins with a free grasp
+(fresh and part-way emptied), the grasps on recognised poses were picked 252 of 252 times where
+the maps bore them out and 149 of 165 where they did not.
 
 It reads only the observation and what a user's cell knows: the CAD parts, the bin and the
 rig the trees were compiled for, and the action coding.
