@@ -416,9 +416,11 @@ def seen_free(pick, maps, camera, bin_spec, gripper=DEFAULT_GRIPPER, *, walls=No
     above the floor). Space hidden behind a seen
     surface counts as taken; where nothing is seen (no depth, off the image) it counts as free.
     ``own`` ((H, W) bool, optional): camera 0's pixels that the part to be grasped covers at its
-    recognised pose (:func:`vision.world_model.silhouette`); the tool there is not checked, as
-    the part's own surface hides fingers that straddle it (the planner has checked them against
-    the part at that pose).
+    recognised pose (:func:`vision.world_model.silhouette`); the tool there is not checked at all,
+    as the part's own surface hides fingers that straddle it (the planner has checked them against
+    the part at that pose). Whatever lies over the part inside that silhouette goes unchecked here
+    too: only the world model (the other detections, the prisms over the regions around it)
+    holds it.
 
     The binary map's pixels (``maps.labels`` > 0) are lit by all three lights, where the stereo
     depth is within 1-3 mm. In shadow the stereo matcher carries a part's depth out over the

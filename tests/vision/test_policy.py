@@ -151,17 +151,11 @@ def test_a_jaw_pick_is_seen_free_only_where_its_fingers_meet_nothing_the_sensor_
 
     from scenes.grasps import Pick
     from scenes.recipe import BinSpec
-    from sim.rig import Camera
     from vision.policy import SEEN_TOLERANCE, UNLIT_TOLERANCE, seen_free
 
-    K = np.array([[1000.0, 0.0, 319.5], [0.0, 1000.0, 239.5], [0.0, 0.0, 1.0]])
-    T = np.array([[1.0, 0, 0, 0], [0, -1.0, 0, 0], [0, 0, -1.0, 0.85], [0, 0, 0, 1.0]])
-    camera = Camera("top", 640, 480, K, T)
+    camera, maps, _ = _camera_over_a_box()
+    depth = maps.depth
     v, u = np.mgrid[0:480, 0:640].astype(np.float64)
-    top = 0.85 - 0.03  # the box's top, as depth
-    x, y = (u - 319.5) * top / 1000.0, -(v - 239.5) * top / 1000.0
-    depth = np.where((x >= 0.02) & (x <= 0.05) & (np.abs(y) <= 0.03), top, 0.85)
-    maps = SimpleNamespace(depth=depth, labels=np.ones(depth.shape, dtype=np.int32))
     tray = BinSpec(inner_size=(0.3, 0.2, 0.08))
     down = np.array([0.0, 0.0, -1.0])
 
@@ -196,32 +190,44 @@ def test_a_jaw_pick_is_seen_free_only_where_its_fingers_meet_nothing_the_sensor_
     assert seen_free(Pick("parallel_jaw", np.array([0.0, 0.0, 0.025]), down, 0.0, 0.04), post, camera, tray)
 
 
-def test_the_part_to_be_grasped_hides_nothing_from_the_jaws_but_a_neighbour_does():
-    """seen_free's ``own``: the same camera over a 30 x 60 x 30 mm box (x 20..50 mm) as above. Its
-    silhouette (vision.world_model.silhouette) is its top's footprint in pixels; a pick whose
-    +x finger reaches into the box is not free, unless the box is the part to be grasped (its
-    own pixels are left out: the planner checked the fingers against it); a neighbour's
-    pixels are still checked."""
+def _camera_over_a_box():
+    """``(camera, maps, on_top)``: a camera 0.85 m over the tray's floor, looking straight down
+    (f = 1000 px, 640 x 480), and the depth map it sees of a box 30 mm tall at x 20..50 mm,
+    |y| <= 30 mm, every pixel on the binary map; ``on_top``: the box top's pixels."""
+    from types import SimpleNamespace
+
+    from sim.rig import Camera
+
+    K = np.array([[1000.0, 0.0, 319.5], [0.0, 1000.0, 239.5], [0.0, 0.0, 1.0]])
+    T = np.array([[1.0, 0, 0, 0], [0, -1.0, 0, 0], [0, 0, -1.0, 0.85], [0, 0, 0, 1.0]])
+    v, u = np.mgrid[0:480, 0:640].astype(np.float64)
+    top = 0.85 - 0.03  # the box's top, as depth
+    x, y = (u - 319.5) * top / 1000.0, -(v - 239.5) * top / 1000.0
+    on_top = (x >= 0.02) & (x <= 0.05) & (np.abs(y) <= 0.03)
+    maps = SimpleNamespace(depth=np.where(on_top, top, 0.85), labels=np.ones(on_top.shape, dtype=np.int32))
+    return Camera("top", 640, 480, K, T), maps, on_top
+
+
+def test_the_part_to_be_grasped_hides_the_jaws_but_a_part_elsewhere_does_not():
+    """seen_free's ``own`` over the box above (30 x 60 x 30 mm, x 20..50 mm): its silhouette
+    (vision.world_model.silhouette) is its top's footprint in pixels; a pick whose +x finger
+    (x 15..21 mm) reaches into the box's pixels is not free, unless the box is the part to be
+    grasped (its own pixels are left out); the pixels of a part elsewhere (x -50..-20 mm) do not
+    excuse the box's. The policy's check of a jaw grasp on a detection (VisionPolicy._borne_out)
+    leaves out the detection's own pixels at its world pose, and keeps them per detection."""
     from types import SimpleNamespace
 
     import trimesh
 
     from scenes.grasps import Pick
     from scenes.recipe import BinSpec
-    from sim.rig import Camera
     from vision.policy import seen_free
     from vision.world_model import silhouette
 
-    K = np.array([[1000.0, 0.0, 319.5], [0.0, 1000.0, 239.5], [0.0, 0.0, 1.0]])
-    T = np.array([[1.0, 0, 0, 0], [0, -1.0, 0, 0], [0, 0, -1.0, 0.85], [0, 0, 0, 1.0]])
-    camera = Camera("top", 640, 480, K, T)
-    v, u = np.mgrid[0:480, 0:640].astype(np.float64)
-    top = 0.85 - 0.03
-    x, y = (u - 319.5) * top / 1000.0, -(v - 239.5) * top / 1000.0
-    on_top = (x >= 0.02) & (x <= 0.05) & (np.abs(y) <= 0.03)
-    maps = SimpleNamespace(depth=np.where(on_top, top, 0.85), labels=np.ones(on_top.shape, dtype=np.int32))
+    camera, maps, on_top = _camera_over_a_box()
     box = trimesh.creation.box(extents=(0.03, 0.06, 0.03))
-    own = silhouette(box, make_transform(np.eye(3), [0.035, 0.0, 0.015]), camera) > 0
+    at_box = make_transform(np.eye(3), [0.035, 0.0, 0.015])
+    own = silhouette(box, at_box, camera) > 0
     assert own.shape == (480, 640)
     assert (own & on_top).sum() == on_top.sum()  # the top's pixels, and its sides' few seen past them
     assert own.sum() <= on_top.sum() + 2 * (on_top.sum(axis=0).max() + on_top.sum(axis=1).max())
@@ -230,8 +236,21 @@ def test_the_part_to_be_grasped_hides_nothing_from_the_jaws_but_a_neighbour_does
     assert not seen_free(into, maps, camera, tray)
     assert seen_free(into, maps, camera, tray, own=own)
     assert not seen_free(into, maps, camera, tray, own=np.zeros_like(own))
-    neighbour = silhouette(box, make_transform(np.eye(3), [-0.035, 0.0, 0.015]), camera) > 0  # at x -50..-20 mm
-    assert not seen_free(into, maps, camera, tray, own=neighbour)
+    elsewhere = make_transform(np.eye(3), [-0.035, 0.0, 0.015])
+    assert not seen_free(into, maps, camera, tray, own=silhouette(box, elsewhere, camera) > 0)
+
+    recipe = SceneRecipe.from_dict(TRAY)
+    jaw_env = gym.make("binpick/BinPickJaw-v0", recipe=recipe, quality=QUALITY)
+    try:
+        policy = VisionPolicy(jaw_env, trees={"holed_block": None})  # no recognition here: no tree used
+        policy._parts = {"box": SimpleNamespace(mesh=box)}
+        found = [("box", elsewhere, 1.0, []), ("box", at_box, 1.0, [])]  # (part, T_world_obj, score, prisms)
+        owns = {}
+        assert not policy._borne_out(into, 0, found, maps, camera, None, owns)
+        assert policy._borne_out(into, 1, found, maps, camera, None, owns)
+        assert sorted(owns) == [0, 1] and np.array_equal(owns[1], own)
+    finally:
+        jaw_env.close()
 
 
 def _seen_alone(env, name):
