@@ -147,7 +147,8 @@ class VisionPolicy:
                 break
         if action is None:
             action = region_pick(maps, cameras[0], self._coding, self._recipe.bin, avoid=self._memory.points,
-                                 part_height=self._part_height, gripper=self._gripper, room=room, blind=False)
+                                 part_height=self._part_height, gripper=self._gripper, room=room, blind=False,
+                                 walls=self._wall_rays)
             source = "maps" if action is not None else source
         if action is None and fallback is not None:
             (action, chosen), source = fallback, "model, unconfirmed"
@@ -275,11 +276,11 @@ def confirmed(pick, maps, camera, room, gripper=DEFAULT_GRIPPER):
 
 
 def region_pick(maps, camera, coding, bin_spec, *, avoid=(), part_height=0.02, gripper=DEFAULT_GRIPPER, room=None,
-                blind=True):
+                blind=True, walls=None):
     """The action of a pick without a model (:func:`region_picks`' first); with none, straight
     down on the bin's centre (``None`` if not ``blind``)."""
     picks = region_picks(maps, camera, coding.kind, bin_spec, avoid=avoid, part_height=part_height,
-                         gripper=gripper, room=room)
+                         gripper=gripper, room=room, walls=walls)
     for pick in picks:
         try:
             return coding.encode(pick)
@@ -288,7 +289,8 @@ def region_pick(maps, camera, coding, bin_spec, *, avoid=(), part_height=0.02, g
     return blind_action(coding, np.zeros(3)) if blind else None
 
 
-def region_picks(maps, camera, kind, bin_spec, *, avoid=(), part_height=0.02, gripper=DEFAULT_GRIPPER, room=None):
+def region_picks(maps, camera, kind, bin_spec, *, avoid=(), part_height=0.02, gripper=DEFAULT_GRIPPER, room=None,
+                 walls=None):
     """Picks from the maps alone, highest first: one per region that is not the bin's
     (``vision.recognize.bin_regions``) and has room for the cup, or is narrow enough for the
     jaws to open across.
@@ -305,7 +307,8 @@ def region_picks(maps, camera, kind, bin_spec, *, avoid=(), part_height=0.02, gr
     seen even at its surface, is passed over. Regions are ordered by that point's height (the paper's height strategy).
     Picks whose point (the jaws': the grasp centre) is within ``scenes.grasps.AVOID_RADIUS`` of
     a point in ``avoid`` (the points of failed actions, ``sim.policies.FailureMemory``) are
-    passed over.
+    passed over. ``walls`` (``scenes.grasps.MeshRays`` of the bin's walls, the jaws') is built
+    from ``bin_spec`` when not given.
 
     Returns
     -------
@@ -321,7 +324,8 @@ def region_picks(maps, camera, kind, bin_spec, *, avoid=(), part_height=0.02, gr
     T, K = camera.T_world_cam, camera.K
     need = gripper.cup_radius if kind == "suction" else 0.0  # the jaws hold the region from its sides
     lx, ly, _ = bin_spec.inner_size
-    walls = MeshRays(bin_walls(bin_spec.inner_size, bin_spec.wall_thickness)) if kind != "suction" else None
+    if walls is None and kind != "suction":
+        walls = MeshRays(bin_walls(bin_spec.inner_size, bin_spec.wall_thickness))
     found = []
     for r in maps.regions:
         if r.label in on_bin:

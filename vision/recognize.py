@@ -579,5 +579,6 @@ def recognize(maps, camera, tree, part, bin_spec, *, strategy="height", limit=No
     rejected += [Rejection(d.region, f"the same part as region {better.region}'s detection, which scored higher "
                                      f"({better.checked:.2f} against {d.checked:.2f})", d.trace, kind="merged")
                  for d, better in merged]
-    world = {i: obstacles(d, regions, candidates, model.span) for i, d in enumerate(kept)}
+    world = {i: obstacles(d, regions, candidates, model.span, surface=(model.points, model.normals))
+             for i, d in enumerate(kept)}
     return Recognition(tuple(kept), tuple(rejected), tuple(on_bin), world, time.perf_counter() - t0)

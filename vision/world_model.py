@@ -5,13 +5,25 @@ tree": neighbouring regions modelled as dodecagonal prisms): :func:`obstacles`, 
 
 import numpy as np
 
+from vision.verify import explained
 
-def obstacles(detection, regions, candidates, diameter, *, sides=12):
+OWN_SHARE = 0.5  # a region around a detection this much of whose points its own surface explains is the part itself
+
+
+def obstacles(detection, regions, candidates, diameter, *, sides=12, surface=None):
     """The world model around ``detection``: each region of ``candidates`` within the part's
     ``diameter`` of it that it does not explain, as a prism with a regular ``sides``-gon
     footprint (the paper's dodecagonal prism) enclosing the region's points seen from above,
     from the bin floor (z = 0) to their top (the 95th percentile of their heights: the stereo
-    depth has outliers), world frame, metres."""
+    depth has outliers), world frame, metres.
+
+    A region is the detection's own when it is one of ``detection.regions`` (the target and
+    the brothers it took), or, given the part's ``surface`` (object-frame sample points and
+    normals, ``vision.recognize.Model.points`` and ``.normals``), when at least
+    :data:`OWN_SHARE` of its points lie on that surface at the detection's pose
+    (``vision.verify.explained``): another face of the part, cut off by a shadow or an edge,
+    that no brother test took. A prism there would stand on the part and block the grasps
+    around it."""
     T = regions.camera.T_world_cam
     centre = (T @ detection.T_cam_obj)[:3, 3]
     out = []
@@ -20,6 +32,8 @@ def obstacles(detection, regions, candidates, diameter, *, sides=12):
             continue
         p = regions.points(k, limit=500)
         if not len(p):
+            continue
+        if surface is not None and explained(detection.T_cam_obj, p, *surface) >= OWN_SHARE:
             continue
         w = p @ T[:3, :3].T + T[:3, 3]
         if np.linalg.norm(w.mean(axis=0)[:2] - centre[:2]) > diameter:

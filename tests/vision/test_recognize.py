@@ -315,12 +315,13 @@ def test_export_bop_writes_the_layout_in_millimetres(recognised, scene_dir, tree
     assert (other / "keep.txt").read_text() == "x"
 
 
-def test_obstacles_are_dodecagonal_prisms_around_the_neighbours_points():
+def _neighbour_scene():
+    """A camera 0.8 m over the floor, a detection's own region (1) and a neighbour's face (2),
+    both 30 mm above the floor, the detection's part at (-0.02, 0, 0.03)."""
     from types import SimpleNamespace
 
     from sim.rig import Camera, intrinsics, look_at
     from vision.recognize import Detection, SceneRegions
-    from vision.world_model import obstacles
 
     K = intrinsics(160, 120, 30.0)
     cam = Camera("c", 160, 120, K, look_at((0.0, 0.0, 0.8), (0.0, 0.0, 0.0)))
@@ -331,20 +332,52 @@ def test_obstacles_are_dodecagonal_prisms_around_the_neighbours_points():
     maps = SimpleNamespace(labels=labels, depth=depth)
     T_world_obj = make_transform(np.eye(3), [-0.02, 0.0, 0.03])
     det = Detection("p", cam.T_cam_world @ T_world_obj, 0.9, 1, 0, False, [], (1,))
-    (prism,) = obstacles(det, SceneRegions(maps, cam), [1, 2], diameter=0.2)
+    v, u = np.nonzero(labels == 2)
+    rays = np.stack([u, v, np.ones(len(u))], axis=1) @ np.linalg.inv(K).T * 0.77
+    neighbour = rays @ cam.T_world_cam[:3, :3].T + cam.T_world_cam[:3, 3]  # world points of region 2
+    return SceneRegions(maps, cam), det, T_world_obj, neighbour
+
+
+def test_obstacles_are_dodecagonal_prisms_around_the_neighbours_points():
+    from vision.world_model import obstacles
+
+    regions, det, _, neighbour = _neighbour_scene()
+    (prism,) = obstacles(det, regions, [1, 2], diameter=0.2)
     assert prism["region"] == 2 and prism["z_min"] == 0.0 and prism["z_max"] == pytest.approx(0.03, abs=1e-6)
     corners = np.array(prism["footprint_xy"])
     assert corners.shape == (12, 2)
     # every point of the neighbour lies inside the dodecagon (a convex polygon, corners in order)
-    v, u = np.nonzero(labels == 2)
-    rays = np.stack([u, v, np.ones(len(u))], axis=1) @ np.linalg.inv(K).T * 0.77
-    pts = (rays @ cam.T_world_cam[:3, :3].T + cam.T_world_cam[:3, 3])[:, :2]
+    pts = neighbour[:, :2]
     edges = np.roll(corners, -1, axis=0) - corners
     cross = edges[:, 0][None] * (pts[:, None, 1] - corners[None, :, 1]) - edges[:, 1][None] * (
         pts[:, None, 0] - corners[None, :, 0])
     assert (np.all(cross >= -1e-9, axis=1) | np.all(cross <= 1e-9, axis=1)).all()
     # nothing around it but its own region: no obstacle
-    assert obstacles(det, SceneRegions(maps, cam), [1], diameter=0.2) == []
+    assert obstacles(det, regions, [1], diameter=0.2) == []
+
+
+def test_a_region_on_the_detections_own_surface_is_no_obstacle():
+    """A face of the part that no brother test took (cut off by a shadow) is the part itself:
+    no prism stands on it. The same face off the part's surface is an obstacle."""
+    from vision.verify import explained
+    from vision.world_model import OWN_SHARE, obstacles
+
+    regions, det, T_world_obj, neighbour = _neighbour_scene()
+    own = neighbour - T_world_obj[:3, 3]  # object frame (the pose does not turn)
+    assert np.allclose(own[:, 2], 0.0, atol=1e-6)
+    xs, ys = np.meshgrid(np.linspace(own[:, 0].min(), own[:, 0].max(), 25),
+                         np.linspace(own[:, 1].min(), own[:, 1].max(), 25))
+    plate = np.c_[xs.ravel(), ys.ravel(), np.zeros(xs.size)]  # the part's top face, under region 2's points
+    up = np.tile([0.0, 0.0, 1.0], (len(plate), 1))
+    assert obstacles(det, regions, [1, 2], diameter=0.2, surface=(plate, up)) == []
+    # 10 mm lower (the part's face is not where the region is): the region is a neighbour
+    (prism,) = obstacles(det, regions, [1, 2], diameter=0.2, surface=(plate - [0.0, 0.0, 0.01], up))
+    assert prism["region"] == 2
+    # a face that reaches under only a fifth of the region: under the share, still a neighbour
+    part = plate[plate[:, 0] < np.quantile(own[:, 0], 0.2)]
+    assert 0.0 < explained(det.T_cam_obj, regions.points(2, limit=500), part, up[:len(part)]) < OWN_SHARE
+    (prism,) = obstacles(det, regions, [1, 2], diameter=0.2, surface=(part, up[:len(part)]))
+    assert prism["region"] == 2
 
 
 def test_the_recognition_picture_outlines_each_detection_in_its_colour():
