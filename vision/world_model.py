@@ -12,8 +12,8 @@ OWN_SHARE = 0.5  # a region around a detection this much of whose points its own
 
 def obstacles(detection, regions, candidates, diameter, *, sides=12, surface=None):
     """The world model around ``detection``: each region of ``candidates`` within the part's
-    ``diameter`` of it that it does not explain, as a prism with a regular ``sides``-gon
-    footprint (the paper's dodecagonal prism) enclosing the region's points seen from above,
+    ``diameter`` of it that it does not explain, as a prism with a ``sides``-gon footprint (the
+    paper's dodecagonal prism: :func:`_dodecagon`) enclosing the region's points seen from above,
     from the bin floor (z = 0) to their top (the 95th percentile of their heights: the stereo
     depth has outliers), world frame, metres.
 
@@ -38,17 +38,22 @@ def obstacles(detection, regions, candidates, diameter, *, sides=12, surface=Non
         w = p @ T[:3, :3].T + T[:3, 3]
         if np.linalg.norm(w.mean(axis=0)[:2] - centre[:2]) > diameter:
             continue
-        xy = w[:, :2]
-        mid = (xy.max(axis=0) + xy.min(axis=0)) / 2
-        angles = np.arange(sides) * 2 * np.pi / sides
-        u = np.stack([np.cos(angles), np.sin(angles)], axis=1)
-        # a regular polygon whose every side's line lies beyond all the points: apothem = max projection
-        apothem = float(((xy - mid) @ u.T).max())
-        radius = apothem / np.cos(np.pi / sides)
-        corners = mid + radius * np.stack([np.cos(angles + np.pi / sides), np.sin(angles + np.pi / sides)], axis=1)
-        out.append({"region": int(k), "footprint_xy": corners.tolist(), "z_min": 0.0,
+        out.append({"region": int(k), "footprint_xy": _dodecagon(w[:, :2], sides).tolist(), "z_min": 0.0,
                     "z_max": float(np.percentile(w[:, 2], 95))})
     return out
+
+
+def _dodecagon(xy, sides):
+    """``(sides, 2)``: the corners, in order, of the tightest polygon around the points ``xy``
+    whose sides face ``sides`` directions evenly spaced: each side on the points' supporting
+    line in its direction, each corner where two neighbouring sides meet. An elongated region
+    (a tube lying across) keeps its shape; a regular polygon around it was as wide as it was
+    long."""
+    angles = np.arange(sides) * 2 * np.pi / sides
+    u = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    h = (np.asarray(xy, dtype=np.float64) @ u.T).max(axis=0)
+    nxt = np.roll(np.arange(sides), -1)
+    return np.linalg.solve(np.stack([u, u[nxt]], axis=1), np.stack([h, h[nxt]], axis=1)[..., None])[..., 0]
 
 
 def silhouette(mesh, T_world_obj, camera):

@@ -356,6 +356,19 @@ def test_obstacles_are_dodecagonal_prisms_around_the_neighbours_points():
     assert obstacles(det, regions, [1], diameter=0.2) == []
 
 
+def test_a_long_regions_dodecagon_keeps_its_shape():
+    """The footprint's sides lie on the points' supporting lines: a 100 x 10 mm strip keeps its
+    extents (a regular dodecagon around it was about 100 mm across every way)."""
+    from vision.world_model import _dodecagon
+
+    strip = np.array([[-0.05, -0.005], [0.05, -0.005], [0.05, 0.005], [-0.05, 0.005]])
+    turn = np.radians(30.0)  # turned, its sides along two of the footprint's 12 directions
+    corners = _dodecagon(strip @ np.array([[np.cos(turn), np.sin(turn)], [-np.sin(turn), np.cos(turn)]]), 12)
+    back = corners @ np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
+    assert corners.shape == (12, 2)
+    assert np.ptp(back, axis=0) == pytest.approx([0.1, 0.01], abs=1e-9)
+
+
 def test_a_region_on_the_detections_own_surface_is_no_obstacle():
     """A face of the part that no brother test took (cut off by a shadow) is the part itself:
     no prism stands on it. The same face off the part's surface is an obstacle."""
