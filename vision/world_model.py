@@ -5,6 +5,7 @@ tree": neighbouring regions modelled as dodecagonal prisms): :func:`obstacles`, 
 
 import numpy as np
 
+from scenes.errors import InputError
 from vision.verify import explained
 
 OWN_SHARE = 0.5  # a region around a detection this much of whose points its own surface explains is the part itself
@@ -24,6 +25,8 @@ def obstacles(detection, regions, candidates, diameter, *, sides=12, surface=Non
     (``vision.verify.explained``): another face of the part, cut off by a shadow or an edge,
     that no brother test took. A prism there would stand on the part and block the grasps
     around it."""
+    if int(sides) < 3:
+        raise InputError(f"obstacles: sides={sides!r}; expected at least 3")
     T = regions.camera.T_world_cam
     centre = (T @ detection.T_cam_obj)[:3, 3]
     out = []
@@ -33,17 +36,17 @@ def obstacles(detection, regions, candidates, diameter, *, sides=12, surface=Non
         p = regions.points(k, limit=500)
         if not len(p):
             continue
-        if surface is not None and explained(detection.T_cam_obj, p, *surface) >= OWN_SHARE:
-            continue
         w = p @ T[:3, :3].T + T[:3, 3]
         if np.linalg.norm(w.mean(axis=0)[:2] - centre[:2]) > diameter:
+            continue
+        if surface is not None and explained(detection.T_cam_obj, p, *surface) >= OWN_SHARE:
             continue
         out.append({"region": int(k), "footprint_xy": _dodecagon(w[:, :2], sides).tolist(), "z_min": 0.0,
                     "z_max": float(np.percentile(w[:, 2], 95))})
     return out
 
 
-def _dodecagon(xy, sides):
+def _dodecagon(xy, sides=12):
     """``(sides, 2)``: the corners, in order, of the tightest polygon around the points ``xy``
     whose sides face ``sides`` directions evenly spaced: each side on the points' supporting
     line in its direction, each corner where two neighbouring sides meet. An elongated region

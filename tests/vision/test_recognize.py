@@ -358,15 +358,16 @@ def test_obstacles_are_dodecagonal_prisms_around_the_neighbours_points():
 
 def test_a_long_regions_dodecagon_keeps_its_shape():
     """The footprint's sides lie on the points' supporting lines: a 100 x 10 mm strip keeps its
-    extents (a regular dodecagon around it was about 100 mm across every way)."""
-    from vision.world_model import _dodecagon
+    extents (a regular dodecagon around it was about 100 mm across every way). Fewer than 3
+    sides are refused."""
+    from vision.world_model import _dodecagon, obstacles
 
     strip = np.array([[-0.05, -0.005], [0.05, -0.005], [0.05, 0.005], [-0.05, 0.005]])
-    turn = np.radians(30.0)  # turned, its sides along two of the footprint's 12 directions
-    corners = _dodecagon(strip @ np.array([[np.cos(turn), np.sin(turn)], [-np.sin(turn), np.cos(turn)]]), 12)
-    back = corners @ np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
+    corners = _dodecagon(strip, 12)
     assert corners.shape == (12, 2)
-    assert np.ptp(back, axis=0) == pytest.approx([0.1, 0.01], abs=1e-9)
+    assert np.ptp(corners, axis=0) == pytest.approx([0.1, 0.01], abs=1e-9)
+    with pytest.raises(InputError, match="sides=2; expected at least 3"):
+        obstacles(None, None, [], 0.1, sides=2)
 
 
 def test_a_region_on_the_detections_own_surface_is_no_obstacle():
