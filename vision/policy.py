@@ -29,6 +29,12 @@ first 4 picks of 8 bins 30 of 30 times. With the jaws, over 30 tray bins with a 
 (fresh and part-way emptied), the grasps on recognised poses were picked 252 of 252 times where
 the maps bore them out and 149 of 165 where they did not.
 
+A detection whose pick failed is not picked again until the next success: the parts it puts
+in the same place (``vision.recognize.same_place``), read again from the next images, are passed
+over (a pick decided by the sweep alone leaves the pile as it was, so the same wrong pose comes
+back). Measured (DEVELOPERS.md): where a detection's first grasp failed, simulated on the true
+pile, its next grasp was picked 10 of 51 times with suction and 1 of 7 with the jaws.
+
 It reads only the observation and what a user's cell knows: the CAD parts, the bin and the
 rig the trees were compiled for, and the action coding.
 """
@@ -102,15 +108,38 @@ class VisionPolicy:
         self.strategy, self.limit, self.verify_mode, self.workers = strategy, limit, verify_mode, workers
         self.min_score = float(min_score)
         self._memory = FailureMemory(self._coding)
+        self._failed = []  # (part name, T_world_obj) of the detections whose pick failed since the last success
         self.last = {}
 
     def reset(self, *, seed=None):
         self._memory.update({"reason": "reset"})
+        self._failed = []
         self.last = {}
 
     def __call__(self, observation, info=None):
         self._memory.update(info)
+        self._remember(info)
         return self._memory.chose(self._act(observation))
+
+    def _remember(self, info):
+        """After each step's ``info``: the target of a failed pick on a recognised pose is kept
+        (:meth:`_failed_before`) until a pick succeeds or the bin is reset."""
+        if info is None:  # no news: keep what is known
+            return
+        if info.get("reason", "reset") in ("reset", "picked"):
+            self._failed = []
+        elif self.last.get("target") is not None:
+            self._failed.append((self.last["target"]["part"], self.last["target"]["T_world_obj"]))
+
+    def _failed_before(self, name, T_world_obj):
+        """A detection that puts its part where a failed pick's target was
+        (``vision.recognize.same_place``)."""
+        from vision.recognize import same_place
+
+        part = self._parts[name]
+        span, vertices = float(np.linalg.norm(part.mesh.extents)), np.asarray(part.mesh.vertices)
+        return any(n == name and same_place(T_world_obj, U, span, vertices, part.symmetry.rotations())
+                   for n, U in self._failed)
 
     def _act(self, observation):
         from vision.maps import compute_maps
@@ -133,6 +162,8 @@ class VisionPolicy:
         owns = {}  # detection -> the pixels it covers at its pose (the jaws' check, _borne_out)
         action, chosen, source, fallback = None, None, "blind", None
         for k in self._order(found):
+            if self._failed_before(*found[k][:2]):
+                continue
             for pick in self._model_picks(found, k):
                 try:
                     encoded = self._coding.encode(pick)

@@ -84,6 +84,7 @@ MODEL_POINTS = 4000  # CAD surface samples for the fit
 AMBIGUOUS_PENALTY = 0.5  # without verification, an ambiguous class halves the confidence
 CONSUME_SCORE = 0.3  # a detection this well verified takes the regions it explains off the targets
 MIN_SCORE = 0.05  # a verified pose scored lower is no detection: the region is reported unread
+SAME_PLACE = 0.2  # of the diameter: two poses this near (origins and MSSD) put the part in the same place
 
 
 @dataclass(frozen=True, eq=False)
@@ -509,18 +510,24 @@ def brothers_of(regions, label, candidates, diameter, *, count=BROTHERS):
     return [k for _, k in sorted(near)[:count]]
 
 
-def suppress(detections, diameter, vertices, symmetries, *, reach=0.2):
-    """``(kept, merged)``: ``detections`` by descending verification score
-    (:attr:`Detection.checked`), each dropped when a better one puts the part in nearly the
-    same place (MSSD between the two poses, through the part's ``symmetries``, under ``reach``
-    of the diameter: two regions of one part, read alike); two parts side by side stay two."""
+def same_place(T_a, T_b, diameter, vertices, symmetries, *, reach=SAME_PLACE):
+    """Two poses (4 x 4, one frame) that put a part in nearly the same place: their origins, and
+    the MSSD between them through the part's ``symmetries`` (``vertices``: its mesh's), both
+    under ``reach`` of its ``diameter``."""
     from sim.metrics import mssd
 
+    return bool(np.linalg.norm(T_a[:3, 3] - T_b[:3, 3]) < reach * diameter
+                and mssd(T_a[:3, :3], T_a[:3, 3], T_b[:3, :3], T_b[:3, 3], vertices, symmetries) < reach * diameter)
+
+
+def suppress(detections, diameter, vertices, symmetries, *, reach=SAME_PLACE):
+    """``(kept, merged)``: ``detections`` by descending verification score
+    (:attr:`Detection.checked`), each dropped when a better one puts the part in nearly the
+    same place (:func:`same_place`: two regions of one part, read alike); two parts side by
+    side stay two."""
     kept, merged = [], []
     for d in sorted(detections, key=lambda d: (-d.checked, d.region)):
-        near = [k for k in kept if np.linalg.norm(k.T_cam_obj[:3, 3] - d.T_cam_obj[:3, 3]) < reach * diameter
-                and mssd(d.T_cam_obj[:3, :3], d.T_cam_obj[:3, 3], k.T_cam_obj[:3, :3], k.T_cam_obj[:3, 3], vertices,
-                         symmetries) < reach * diameter]
+        near = [k for k in kept if same_place(d.T_cam_obj, k.T_cam_obj, diameter, vertices, symmetries, reach=reach)]
         if near:
             merged.append((d, near[0]))
         else:

@@ -266,3 +266,39 @@ def _seen_alone(env, name):
     obs, info = env.reset(seed=0, options={"poses": T[None]})
     cameras, lights = observation_from_images(obs, u.recipe)
     return part, T, cameras, compute_maps(obs["images"], cameras, lights, u.recipe.bin)
+
+
+def test_a_detection_whose_pick_failed_is_passed_over_until_a_pick_succeeds():
+    """VisionPolicy keeps the target of a failed pick on a recognised pose: a detection putting
+    the part in the same place (vision.recognize.same_place: 2 mm and 3 deg off) is passed over,
+    one 3 cm away or a quarter turn off is not; no news keeps the memory, a failed pick from
+    the maps alone (no target) adds nothing, and a success or a reset forgets."""
+    from scenes.transforms import axis_angle_matrix
+
+    recipe = SceneRecipe.from_dict(TRAY)
+    env = gym.make("binpick/BinPick-v0", recipe=recipe, quality=QUALITY)
+    try:
+        policy = VisionPolicy(env, trees={"holed_block": None})  # no recognition here: no tree used
+        T = make_transform(axis_angle_matrix(np.array([0.0, 0.0, 1.0]), 0.4), [0.02, -0.01, 0.012])
+        near = make_transform(axis_angle_matrix(np.array([0.0, 0.0, 1.0]), 0.4 + np.radians(3)), [0.022, -0.01, 0.012])
+        away = make_transform(T[:3, :3], [0.05, -0.01, 0.012])
+        turned = make_transform(axis_angle_matrix(np.array([0.0, 0.0, 1.0]), 0.4 + np.pi / 2), T[:3, 3])
+        policy.last = {"source": "model, unconfirmed", "target": {"part": "holed_block", "T_world_obj": T, "score": 0.3}}
+        assert not policy._failed_before("holed_block", T)
+        policy._remember({"reason": "no_seal"})
+        assert policy._failed_before("holed_block", T) and policy._failed_before("holed_block", near)
+        assert not policy._failed_before("holed_block", away) and not policy._failed_before("holed_block", turned)
+        policy._remember(None)
+        assert policy._failed_before("holed_block", near)
+        policy.last = {"source": "maps", "target": None}
+        policy._remember({"reason": "nothing_there"})
+        assert len(policy._failed) == 1
+        policy._remember({"reason": "picked"})
+        assert not policy._failed_before("holed_block", T)
+        policy.last = {"source": "model", "target": {"part": "holed_block", "T_world_obj": T, "score": 0.3}}
+        policy._remember({"reason": "slipped"})
+        assert policy._failed_before("holed_block", T)
+        policy.reset(seed=1)
+        assert not policy._failed_before("holed_block", T)
+    finally:
+        env.close()
