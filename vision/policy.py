@@ -333,9 +333,9 @@ def region_picks(maps, camera, kind, bin_spec, *, avoid=(), part_height=0.02, gr
     across the region (:func:`_across`): along its narrowest direction square to the approach,
     opened to its extent there (at least ``part_height``) and the clearance each side, half of
     ``part_height`` below that point, raised (by at most :data:`RAISE_STEP` at a time) up to
-    that point until the fingers and the palm reach only space the maps see free
-    (:func:`seen_free`); a region wider than the jaws open, or whose fingers meet something
-    seen even at its surface, is passed over. Regions are ordered by that point's height (the paper's height strategy).
+    one such step short of that point until the fingers and the palm reach only space the maps
+    see free (:func:`seen_free`); a region wider than the jaws open, or whose fingers meet
+    something seen even there, is passed over. Regions are ordered by that point's height (the paper's height strategy).
     Picks whose point (the jaws': the grasp centre) is within ``scenes.grasps.AVOID_RADIUS`` of
     a point in ``avoid`` (the points of failed actions, ``sim.policies.FailureMemory``) are
     passed over. ``walls`` (``scenes.grasps.MeshRays`` of the bin's walls, the jaws') is built
@@ -425,12 +425,14 @@ def _across(points, point, approach, part_height):
 def _reaching(pick, surface, maps, camera, bin_spec, gripper, walls):
     """``pick`` (the jaws, from :func:`_across`) raised along its approach, by at most
     :data:`RAISE_STEP` at a time, until :func:`seen_free` (``walls``: its rays), at the highest
-    with its centre at the ``surface`` point; None if never."""
+    one such step below the ``surface`` point; None if never. Closing at the surface itself, the
+    fingers' pads meet the part at its top edge and hold nothing below it: measured on 30 tray bins
+    (DEVELOPERS.md), maps picks raised that far were picked 5 of 19 times, the others 82 of 97."""
     from scenes.grasps import Pick
 
     d = np.asarray(pick.approach)
     depth = float((np.asarray(pick.point) - np.asarray(surface)) @ d)  # how far below the surface it closes
-    for below in np.linspace(depth, 0.0, int(np.ceil(depth / RAISE_STEP - 1e-9)) + 1):
+    for below in np.linspace(depth, 0.0, int(np.ceil(depth / RAISE_STEP - 1e-9)) + 1)[:-1]:
         lifted = Pick(pick.kind, np.asarray(pick.point) - d * (depth - below), d, pick.yaw, pick.width)
         if seen_free(lifted, maps, camera, bin_spec, gripper, walls=walls):
             return lifted

@@ -302,3 +302,36 @@ def test_a_detection_whose_pick_failed_is_passed_over_until_a_pick_succeeds():
         assert not policy._failed_before("holed_block", T)
     finally:
         env.close()
+
+
+def test_a_jaw_pick_from_the_maps_is_raised_short_of_the_surface_it_closes_under():
+    """vision.policy._reaching over the box of _camera_over_a_box (its top 30 mm up) with a
+    neighbour beside it under the +x finger: closing 15 mm under the top, raised 2.5 mm at a
+    time while the finger's tips (8 mm past the centre) meet the neighbour. With the neighbour's
+    top 21.5 mm up, the tips clear it 2.5 mm under the box's top: the pick closes there. With it
+    at 24 mm, only a pick closing at the top itself would clear it, and that holds nothing: no pick."""
+    from types import SimpleNamespace
+
+    from scenes.grasps import DEFAULT_GRIPPER, JAW_CLEARANCE, Pick
+    from scenes.recipe import BinSpec
+    from vision.policy import RAISE_STEP, _reaching
+
+    camera, maps, _ = _camera_over_a_box()
+    v, u = np.mgrid[0:480, 0:640].astype(np.float64)
+    tray = BinSpec(inner_size=(0.3, 0.2, 0.08))
+    down = np.array([0.0, 0.0, -1.0])
+    surface = np.array([0.035, 0.0, 0.03])
+    pick = Pick("parallel_jaw", surface - [0.0, 0.0, 0.015], down, 0.0, 0.03 + 2 * JAW_CLEARANCE)
+    finger_x = 0.035 + pick.width / 2 + DEFAULT_GRIPPER.finger_thickness / 2
+    assert 0.05 < finger_x - DEFAULT_GRIPPER.finger_thickness / 2  # the +x finger is beside the box, not over it
+    assert _reaching(pick, surface, maps, camera, tray, DEFAULT_GRIPPER, None).point[2] == pytest.approx(0.015)
+
+    def beside(top):
+        z = 0.85 - top
+        x, y = (u - 319.5) * z / 1000.0, -(v - 239.5) * z / 1000.0
+        near = (x >= 0.052) & (x <= 0.08) & (np.abs(y) <= 0.03)
+        return SimpleNamespace(depth=np.where(near, z, maps.depth), labels=maps.labels)
+
+    raised = _reaching(pick, surface, beside(0.0215), camera, tray, DEFAULT_GRIPPER, None)
+    assert raised.point[2] == pytest.approx(0.03 - RAISE_STEP)
+    assert _reaching(pick, surface, beside(0.024), camera, tray, DEFAULT_GRIPPER, None) is None
