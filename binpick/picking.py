@@ -46,10 +46,11 @@ def run_policy(env, policy, seeds, *, progress=None, on_step=None, options=None)
     simulated hour, reasons (per failure reason, how many), unplanned (of those, how many the
     policy made without a planned grasp), gave_up (episodes a policy that may give up, its
     ``gives_up`` true, ended when its only action left was a blind pick: the oracle with no
-    free grasp, the vision policy with nothing recognised or read from the maps), escaped (parts knocked out
-    of the bin), wall seconds per step (env and policy), per episode the parts picked, and
-    ``sources``: for a policy that says where each action came from (``policy.last["source"]``,
-    the vision policy's ``model``, ``maps``, ...), attempts and successes per source.
+    free grasp, the vision policy with nothing recognised or read from the maps but detections
+    whose pick failed since the last success), escaped (parts knocked out of the bin), wall
+    seconds per step (env and policy), per episode the parts picked, and ``sources``: for a
+    policy that says where each action came from (``policy.last["source"]``, the vision
+    policy's ``model``, ``maps``, ...), attempts and successes per source.
     ``on_step(info)`` is called after each pick with the step's info; ``options`` are every
     episode's reset options (``poses``: start from a known pile instead of a fresh drop)."""
     count = env.unwrapped.task.count

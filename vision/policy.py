@@ -20,7 +20,8 @@ The action is the first of, in this order (``last["source"]`` says which):
 4. ``blind``: straight down on the bin's centre. The benchmark runner
    (``binpick.picking.run_policy``) ends the bin there instead (``gives_up``), as it does for
    the oracle: 11 of 11 blind picks in the measured bins failed, all at the end of a bin (in the
-   one looked at, the last part lay in a wall's shadow, out of the binary map).
+   one looked at, the last part lay in a wall's shadow, out of the binary map; measured before
+   failed detections were passed over, below).
 
 The order is measured (DEVELOPERS.md, "The vision policy"): on 9 fresh bins of 20 parts, each
 simulated on the true pile, the first free suction grasp of every detection was picked 24
@@ -31,9 +32,11 @@ the maps bore them out and 149 of 165 where they did not.
 
 A detection whose pick failed is not picked again until the next success: the parts it puts
 in the same place (``vision.recognize.same_place``), read again from the next images, are passed
-over (a pick decided by the sweep alone leaves the pile as it was, so the same wrong pose comes
-back). Measured (DEVELOPERS.md): where a detection's first grasp failed, simulated on the true
-pile, its next grasp was picked 10 of 51 times with suction and 1 of 7 with the jaws.
+over at every step of the order (a pick decided by the sweep alone leaves the pile as it was, so
+the same wrong pose comes back). Measured (DEVELOPERS.md): where a detection's first grasp
+failed, simulated on the true pile, its next grasp was picked 10 of 51 times with suction and 1
+of 7 with the jaws. So a bin whose only detections left are ones that failed, with no maps pick,
+is given up (step 4).
 
 It reads only the observation and what a user's cell knows: the CAD parts, the bin and the
 rig the trees were compiled for, and the action coding.
@@ -85,7 +88,8 @@ class VisionPolicy:
     """
 
     name = "vision"
-    gives_up = True  # binpick.picking.run_policy ends a bin when only a blind pick is left
+    gives_up = True  # binpick.picking.run_policy ends a bin when only a blind pick is left (nothing
+    # recognised but what failed since the last success, nothing read from the maps)
 
     def __init__(self, env, *, trees=None, strategy="height", limit=None, verify_mode="sweep", workers=None,
                  min_score=0.0, progress=None):
@@ -108,6 +112,8 @@ class VisionPolicy:
         self.strategy, self.limit, self.verify_mode, self.workers = strategy, limit, verify_mode, workers
         self.min_score = float(min_score)
         self._memory = FailureMemory(self._coding)
+        self._shapes = {name: (float(np.linalg.norm(p.mesh.extents)), np.asarray(p.mesh.vertices),
+                               p.symmetry.rotations()) for name, p in self._parts.items()}  # for same_place
         self._failed = []  # (part name, T_world_obj) of the detections whose pick failed since the last success
         self.last = {}
 
@@ -136,10 +142,7 @@ class VisionPolicy:
         (``vision.recognize.same_place``)."""
         from vision.recognize import same_place
 
-        part = self._parts[name]
-        span, vertices = float(np.linalg.norm(part.mesh.extents)), np.asarray(part.mesh.vertices)
-        return any(n == name and same_place(T_world_obj, U, span, vertices, part.symmetry.rotations())
-                   for n, U in self._failed)
+        return any(n == name and same_place(T_world_obj, U, *self._shapes[name]) for n, U in self._failed)
 
     def _act(self, observation):
         from vision.maps import compute_maps
@@ -425,7 +428,8 @@ def _across(points, point, approach, part_height):
 def _reaching(pick, surface, maps, camera, bin_spec, gripper, walls):
     """``pick`` (the jaws, from :func:`_across`) raised along its approach, by at most
     :data:`RAISE_STEP` at a time, until :func:`seen_free` (``walls``: its rays), at the highest
-    one such step below the ``surface`` point; None if never. Closing at the surface itself, the
+    one such step below the ``surface`` point (a close less than one step deep is not raised);
+    None if never. Closing at the surface itself, the
     fingers' pads meet the part at its top edge and hold nothing below it: measured on 30 tray bins
     (DEVELOPERS.md), maps picks raised that far were picked 5 of 19 times, the others 82 of 97."""
     from scenes.grasps import Pick

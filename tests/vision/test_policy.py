@@ -273,8 +273,6 @@ def test_a_detection_whose_pick_failed_is_passed_over_until_a_pick_succeeds():
     the part in the same place (vision.recognize.same_place: 2 mm and 3 deg off) is passed over,
     one 3 cm away or a quarter turn off is not; no news keeps the memory, a failed pick from
     the maps alone (no target) adds nothing, and a success or a reset forgets."""
-    from scenes.transforms import axis_angle_matrix
-
     recipe = SceneRecipe.from_dict(TRAY)
     env = gym.make("binpick/BinPick-v0", recipe=recipe, quality=QUALITY)
     try:
@@ -283,7 +281,8 @@ def test_a_detection_whose_pick_failed_is_passed_over_until_a_pick_succeeds():
         near = make_transform(axis_angle_matrix(np.array([0.0, 0.0, 1.0]), 0.4 + np.radians(3)), [0.022, -0.01, 0.012])
         away = make_transform(T[:3, :3], [0.05, -0.01, 0.012])
         turned = make_transform(axis_angle_matrix(np.array([0.0, 0.0, 1.0]), 0.4 + np.pi / 2), T[:3, 3])
-        policy.last = {"source": "model, unconfirmed", "target": {"part": "holed_block", "T_world_obj": T, "score": 0.3}}
+        target = {"part": "holed_block", "T_world_obj": T, "score": 0.3}
+        policy.last = {"source": "model, unconfirmed", "target": target}
         assert not policy._failed_before("holed_block", T)
         policy._remember({"reason": "no_seal"})
         assert policy._failed_before("holed_block", T) and policy._failed_before("holed_block", near)
@@ -295,7 +294,7 @@ def test_a_detection_whose_pick_failed_is_passed_over_until_a_pick_succeeds():
         assert len(policy._failed) == 1
         policy._remember({"reason": "picked"})
         assert not policy._failed_before("holed_block", T)
-        policy.last = {"source": "model", "target": {"part": "holed_block", "T_world_obj": T, "score": 0.3}}
+        policy.last = {"source": "model", "target": target}
         policy._remember({"reason": "slipped"})
         assert policy._failed_before("holed_block", T)
         policy.reset(seed=1)
@@ -335,3 +334,47 @@ def test_a_jaw_pick_from_the_maps_is_raised_short_of_the_surface_it_closes_under
     raised = _reaching(pick, surface, beside(0.0215), camera, tray, DEFAULT_GRIPPER, None)
     assert raised.point[2] == pytest.approx(0.03 - RAISE_STEP)
     assert _reaching(pick, surface, beside(0.024), camera, tray, DEFAULT_GRIPPER, None) is None
+
+
+def test_the_policy_picks_another_detection_after_one_failed(monkeypatch):
+    """VisionPolicy.__call__ with the maps, the recognizer and the planner stubbed: two
+    detections, the higher picked first; after its pick fails, the same detection read again
+    is passed over and the other is picked; after a success, the first is picked again; with
+    nothing left but the failed one and no maps pick, the policy has no planned action (the
+    runner gives the bin up)."""
+    from types import SimpleNamespace
+
+    import vision.maps
+    import vision.policy as vp
+    import vision.recognize
+    from scenes.grasps import Pick
+
+    recipe = SceneRecipe.from_dict(TRAY)
+    env = gym.make("binpick/BinPick-v0", recipe=recipe, quality=QUALITY)
+    try:
+        policy = VisionPolicy(env, trees={"holed_block": None})
+        high, low = (make_transform(np.eye(3), [x, 0.0, z]) for x, z in ((0.05, 0.03), (-0.05, 0.012)))
+        seen = [high, low]
+        camera = SimpleNamespace(T_world_cam=np.eye(4))
+        monkeypatch.setattr(vp, "observation_from_images", lambda obs, recipe: ([camera], None))
+        monkeypatch.setattr(vision.maps, "compute_maps", lambda *a, **k: None)
+        monkeypatch.setattr(vp, "face_room", lambda maps: None)
+        monkeypatch.setattr(vp, "region_pick", lambda *a, **k: None)
+        detections = lambda: [SimpleNamespace(T_cam_obj=T, score=0.5, checked=0.5) for T in seen]  # noqa: E731
+        monkeypatch.setattr(vision.recognize, "recognize",
+                            lambda *a, **k: SimpleNamespace(detections=detections(), obstacles={}))
+        policy._model_picks = lambda found, k: [Pick("suction", found[k][1][:3, 3], np.array([0.0, 0.0, -1.0]))]
+        policy._borne_out = lambda *a: True
+
+        def chosen(info):
+            policy({"images": None}, info)
+            target = policy.last["target"]
+            return None if target is None else float(target["T_world_obj"][0, 3])
+
+        assert chosen({}) == pytest.approx(0.05)
+        assert chosen({"reason": "no_seal"}) == pytest.approx(-0.05)
+        assert chosen({"reason": "picked"}) == pytest.approx(0.05)
+        seen = [high]
+        assert chosen({"reason": "nothing_there"}) is None and not policy.last["planned"]
+    finally:
+        env.close()
