@@ -45,15 +45,17 @@ class FailureMemory:
         self._last = None
 
     def update(self, info):
+        """Take in a step's ``info``; returns what it said of the last action: ``None`` (no news),
+        ``"cleared"`` (a success or a reset: the points are forgotten) or ``"failed"``."""
+        last, self._last = self._last, None
         if info is None:  # no news: keep what is known
-            self._last = None
-            return
-        reason = info.get("reason", "reset")
-        if reason in ("reset", "picked"):
+            return None
+        if info.get("reason", "reset") in ("reset", "picked"):
             self.points = []
-        elif self._last is not None:
-            self.points.append(self._last)
-        self._last = None
+            return "cleared"
+        if last is not None:
+            self.points.append(last)
+        return "failed"
 
     def chose(self, action):
         self._last = self._coding.decode(action).point

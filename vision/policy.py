@@ -123,18 +123,16 @@ class VisionPolicy:
         self.last = {}
 
     def __call__(self, observation, info=None):
-        self._memory.update(info)
-        self._remember(info)
+        self._remember(self._memory.update(info))
         return self._memory.chose(self._act(observation))
 
-    def _remember(self, info):
-        """After each step's ``info``: the target of a failed pick on a recognised pose is kept
-        (:meth:`_failed_before`) until a pick succeeds or the bin is reset."""
-        if info is None:  # no news: keep what is known
-            return
-        if info.get("reason", "reset") in ("reset", "picked"):
+    def _remember(self, verdict):
+        """After each step's ``verdict`` on the last action (``sim.policies.FailureMemory.update``):
+        the target of a failed pick on a recognised pose is kept (:meth:`_failed_before`) until a
+        pick succeeds or the bin is reset."""
+        if verdict == "cleared":
             self._failed = []
-        elif self.last.get("target") is not None:
+        elif verdict == "failed" and self.last.get("target") is not None:
             self._failed.append((self.last["target"]["part"], self.last["target"]["T_world_obj"]))
 
     def _failed_before(self, name, T_world_obj):
@@ -429,9 +427,9 @@ def _reaching(pick, surface, maps, camera, bin_spec, gripper, walls):
     """``pick`` (the jaws, from :func:`_across`) raised along its approach, by at most
     :data:`RAISE_STEP` at a time, until :func:`seen_free` (``walls``: its rays), at the highest
     one such step below the ``surface`` point (a close less than one step deep is not raised);
-    None if never. Closing at the surface itself, the
-    fingers' pads meet the part at its top edge and hold nothing below it: measured on 30 tray bins
-    (DEVELOPERS.md), maps picks raised that far were picked 5 of 19 times, the others 82 of 97."""
+    None if never. Closing at the surface itself, the fingers' pads meet the part at its top edge
+    and hold nothing below it: measured on 30 tray bins (DEVELOPERS.md), maps picks raised that
+    far were picked 5 of 19 times, the others 82 of 97."""
     from scenes.grasps import Pick
 
     d = np.asarray(pick.approach)

@@ -277,6 +277,10 @@ def test_a_detection_whose_pick_failed_is_passed_over_until_a_pick_succeeds():
     env = gym.make("binpick/BinPick-v0", recipe=recipe, quality=QUALITY)
     try:
         policy = VisionPolicy(env, trees={"holed_block": None})  # no recognition here: no tree used
+
+        def told(info):  # what __call__ does with a step's info before it plans
+            policy._remember(policy._memory.update(info))
+
         T = make_transform(axis_angle_matrix(np.array([0.0, 0.0, 1.0]), 0.4), [0.02, -0.01, 0.012])
         near = make_transform(axis_angle_matrix(np.array([0.0, 0.0, 1.0]), 0.4 + np.radians(3)), [0.022, -0.01, 0.012])
         away = make_transform(T[:3, :3], [0.05, -0.01, 0.012])
@@ -284,18 +288,19 @@ def test_a_detection_whose_pick_failed_is_passed_over_until_a_pick_succeeds():
         target = {"part": "holed_block", "T_world_obj": T, "score": 0.3}
         policy.last = {"source": "model, unconfirmed", "target": target}
         assert not policy._failed_before("holed_block", T)
-        policy._remember({"reason": "no_seal"})
+        assert [policy._memory.update(i) for i in (None, {"reason": "no_seal"}, {})] == [None, "failed", "cleared"]
+        told({"reason": "no_seal"})
         assert policy._failed_before("holed_block", T) and policy._failed_before("holed_block", near)
         assert not policy._failed_before("holed_block", away) and not policy._failed_before("holed_block", turned)
-        policy._remember(None)
+        told(None)
         assert policy._failed_before("holed_block", near)
         policy.last = {"source": "maps", "target": None}
-        policy._remember({"reason": "nothing_there"})
+        told({"reason": "nothing_there"})
         assert len(policy._failed) == 1
-        policy._remember({"reason": "picked"})
+        told({"reason": "picked"})
         assert not policy._failed_before("holed_block", T)
         policy.last = {"source": "model", "target": target}
-        policy._remember({"reason": "slipped"})
+        told({"reason": "slipped"})
         assert policy._failed_before("holed_block", T)
         policy.reset(seed=1)
         assert not policy._failed_before("holed_block", T)
